@@ -1,0 +1,3 @@
+from mapcli.cli import main
+
+main()

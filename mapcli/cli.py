@@ -1,0 +1,398 @@
+"""The command line: parse options, call one library function, render its result.
+
+Exit codes (like ``diff`` and ``cmp``):
+
+* 0: success; for ``assess``, every log passed.
+* 1: ``assess`` only: at least one log failed.
+* 2: trouble: bad usage, an unreadable log, a missing or bad model. One line on
+  stderr (and a JSON line on stdout with ``--json``), never a traceback.
+* 3: an internal error (a bug): one line on stderr; ``MAPCLI_DEBUG=1`` shows the traceback.
+
+Heavy modules (scipy, joblib, the MCAP decoders) are imported inside the
+commands that need them, so ``mapcli --help`` and ``mapcli assess`` start fast;
+scikit-learn is imported only by ``train`` and ``evaluate``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Annotated, Any, NoReturn
+
+import typer
+
+from mapcli import __version__
+from mapcli.errors import EXIT_TROUBLE, MapcliError, UsageError
+
+EXIT_FAILED = 1
+EXIT_BUG = 3
+
+app = typer.Typer(
+    name="mapcli",
+    help="Pass/fail verdicts for force-interaction assembly steps (snap-fits, screws) from "
+    "MCAP logs, with Movement Assessment Primitives: per-axis wrench GPs compared with a "
+    "demonstration's, classified by Gaussian Naive Bayes.\n\n"
+    "Example: mapcli assess -m sample_logs/model sample_logs/square_snap_fit/dataset1/rep_01.mcap",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+
+
+class _State:
+    quiet = False
+    json = False
+
+
+def _stderr(text: str) -> None:
+    sys.stderr.write(text + "\n")
+    sys.stderr.flush()
+
+
+def _fail(error: MapcliError) -> NoReturn:
+    _stderr(f"Error: {error}")
+    if _State.json:
+        sys.stdout.write(json.dumps({"error": str(error)}) + "\n")
+    raise typer.Exit(error.exit_code)
+
+
+def _info(text: str) -> None:
+    if not _State.quiet:
+        _stderr(text)
+
+
+def _console() -> Any:
+    from rich.console import Console
+
+    return Console(highlight=False, soft_wrap=True)
+
+
+def _progress(total: int, label: str) -> Any:
+    """A rich progress bar on a terminal's stderr; a no-op otherwise."""
+    from contextlib import nullcontext
+
+    if _State.quiet or not sys.stderr.isatty() or total < 2:
+        return nullcontext(lambda: None)
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    progress = Progress("{task.description}", BarColumn(), MofNCompleteColumn(),
+                        TimeElapsedColumn(), console=Console(stderr=True), transient=True)
+
+    class _Bar:
+        def __enter__(self) -> Any:
+            progress.__enter__()
+            task = progress.add_task(label, total=total)
+            return lambda *_: progress.advance(task)
+
+        def __exit__(self, *exc: object) -> None:
+            progress.__exit__(*exc)  # type: ignore[arg-type]
+
+    return _Bar()
+
+
+def _version(value: bool) -> None:
+    if value:
+        sys.stdout.write(f"mapcli {__version__}\n")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _main(
+    quiet: Annotated[bool, typer.Option("--quiet", "-q",
+                                        help="Print only errors and results.")] = False,
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Show the version and exit.")] = False,
+) -> None:
+    _State.quiet = quiet
+
+
+# Options shared by the commands that ingest logs.
+WrenchTopic = Annotated[str | None, typer.Option(help="Wrench topic (default: by type).")]
+PoseTopic = Annotated[str | None, typer.Option(help="Pose topic (default: by type).")]
+GoalTopic = Annotated[str | None, typer.Option(
+    help="Goal pose topic (default: a pose topic named *goal* or *target*).")]
+GoalOpt = Annotated[str | None, typer.Option(
+    "--goal", help='Goal pose "x,y,z,qx,qy,qz,qw"; overrides the log\'s goal.')]
+TimeBase = Annotated[str | None, typer.Option(
+    help="header (sensor clock) or log (receive time); default header where present.")]
+Samples = Annotated[int, typer.Option(help="Time steps per run.")]
+ModelDir = Annotated[Path | None, typer.Option(
+    "--model-dir", "-m", help="Model directory [env MAPCLI_MODEL_DIR; default ./mapcli-model].")]
+Jobs = Annotated[int | None, typer.Option(
+    "--jobs", "-j", help="Parallel GP fits over the six axes (default: all cores).")]
+Recover = Annotated[bool, typer.Option(
+    help="Use what can be read of a damaged (e.g. truncated) log, flagged as recovered.")]
+
+
+def _check_time_base(time_base: str | None) -> None:
+    if time_base not in (None, "header", "log"):
+        raise UsageError(f"--time-base {time_base!r}", hint="use header or log")
+
+
+def _settings(samples: int, time_base: str | None, wrench_topic: str | None,
+              pose_topic: str | None, goal_topic: str | None) -> Any:
+    from mapcli.station import IngestSettings
+
+    _check_time_base(time_base)
+    return IngestSettings(samples=samples, time_base=time_base, wrench_topic=wrench_topic,
+                          pose_topic=pose_topic, goal_topic=goal_topic)
+
+
+@app.command()
+def ingest(
+    logs: Annotated[list[Path], typer.Argument(help="MCAP files or rosbag2 directories.")],
+    out: Annotated[Path | None, typer.Option("--out", "-o",
+                                             help="Output .npz (one log only).")] = None,
+    out_dir: Annotated[Path, typer.Option(help="Folder for <log stem>.npz files.")] = Path("."),
+    wrench_topic: WrenchTopic = None,
+    pose_topic: PoseTopic = None,
+    goal_topic: GoalTopic = None,
+    goal: GoalOpt = None,
+    time_base: TimeBase = None,
+    samples: Samples = 100,
+    align_to: Annotated[Path | None, typer.Option(
+        help="Reference run .npz: DTW-align onto its time steps.")] = None,
+    recover: Recover = False,
+) -> None:
+    """Turn logs into normalized, goal-relative runs (.npz).
+
+    Example: mapcli ingest sample_logs/screwing/dataset1/rep_01.mcap -o rep_01.npz
+    """
+    try:
+        from mapcli.runs import load_run, parse_goal, save_run
+        from mapcli.station import ingest as ingest_log
+
+        if out is not None and len(logs) > 1:
+            raise UsageError("-o/--out takes one log", hint="use --out-dir for several logs")
+        settings = _settings(samples, time_base, wrench_topic, pose_topic, goal_topic)
+        goal_pose = parse_goal(goal) if goal is not None else None
+        reference = load_run(align_to) if align_to is not None else None
+        # Ingest everything first: a failure writes nothing.
+        runs = [ingest_log(log, settings, goal=goal_pose, recover=recover, align_to=reference)
+                for log in logs]
+        for log, run in zip(logs, runs, strict=True):
+            target = out if out is not None else out_dir / f"{log.stem}.npz"
+            save_run(run, target)
+            for warning in run.warnings:
+                _info(f"Warning: {log}: {warning}")
+            _info(f"{log} -> {target} ({run.n_steps} steps, goal from "
+                  f"{run.meta['goal']['source']})")
+    except MapcliError as error:
+        _fail(error)
+
+
+@app.command()
+def info(
+    target: Annotated[Path, typer.Argument(help="An MCAP log, a rosbag2 directory or a model "
+                                                "directory.")],
+    wrench_topic: WrenchTopic = None,
+    pose_topic: PoseTopic = None,
+    goal_topic: GoalTopic = None,
+) -> None:
+    """Describe a log (channels, rates, what ingest would use) or a model directory.
+
+    Example: mapcli info sample_logs/square_snap_fit/dataset1/demo.mcap
+    """
+    from mapcli import render
+
+    try:
+        if target.is_dir() and (target / "manifest.json").exists():
+            from mapcli.model_store import read_model
+
+            render.model_info(_console(), read_model(target))
+            return
+        from mapcli.logs import inspect_log
+
+        summary = inspect_log(target, wrench_topic=wrench_topic, pose_topic=pose_topic,
+                              goal_topic=goal_topic)
+        render.log_info(_console(), summary)
+    except MapcliError as error:
+        _fail(error)
+
+
+@app.command("fit-demo")
+def fit_demo(
+    demo: Annotated[Path, typer.Argument(help="The demonstration: .mcap, rosbag2 dir or .npz.")],
+    model_dir: ModelDir = None,
+    name: Annotated[str, typer.Option(help="Demo name in the model.")] = "default",
+    samples: Samples = 100,
+    wrench_topic: WrenchTopic = None,
+    pose_topic: PoseTopic = None,
+    goal_topic: GoalTopic = None,
+    goal: GoalOpt = None,
+    time_base: TimeBase = None,
+    jobs: Jobs = None,
+) -> None:
+    """Fit the demonstration's six wrench GPs into the model directory.
+
+    Example: mapcli fit-demo sample_logs/square_snap_fit/dataset1/demo.mcap -m station-model
+    """
+    try:
+        from mapcli.model_store import resolve_model_dir
+        from mapcli.runs import parse_goal
+        from mapcli.station import fit_demo as fit
+
+        settings = _settings(samples, time_base, wrench_topic, pose_topic, goal_topic)
+        goal_pose = parse_goal(goal) if goal is not None else None
+        result = fit(resolve_model_dir(model_dir), demo, name=name, settings=settings,
+                     goal=goal_pose, jobs=jobs)
+    except MapcliError as error:
+        _fail(error)
+    from mapcli import render
+
+    for warning in result.warnings:
+        _info(f"Warning: {demo}: {warning}")
+    render.demo_fit(_console(), result)
+    if result.classifier_stale:
+        _info(f"Warning: the classifier was trained against demo {name!r}: "
+              "run `mapcli train` again before assessing")
+
+
+@app.command()
+def train(
+    labels: Annotated[Path | None, typer.Argument(
+        help="CSV with columns log,label[,demo]; paths relative to it.")] = None,
+    success: Annotated[list[Path] | None, typer.Option(help="A successful run's log.")] = None,
+    failure: Annotated[list[Path] | None, typer.Option(help="A failed run's log.")] = None,
+    model_dir: ModelDir = None,
+    demo: Annotated[str, typer.Option(help="Demo the features are computed against.")]
+    = "default",
+    features: Annotated[str | None, typer.Option(
+        help="Feature kind: paper, bhattacharyya or predictive.")] = None,
+    jobs: Jobs = None,
+    recover: Recover = False,
+) -> None:
+    """Train the pass/fail classifier on labelled reproductions.
+
+    Example: mapcli train sample_logs/square_snap_fit/dataset1/labels.csv -m station-model
+    """
+    try:
+        from mapcli.features import DEFAULT_FEATURE_KIND
+        from mapcli.labels import FAILURE, SUCCESS, LabelledLog, read_labels
+        from mapcli.model_store import resolve_model_dir
+        from mapcli.station import train as fit
+
+        examples = read_labels(labels) if labels is not None else []
+        examples += [LabelledLog(p, SUCCESS) for p in success or []]
+        examples += [LabelledLog(p, FAILURE) for p in failure or []]
+        if not examples:
+            raise UsageError("no training runs given",
+                             hint="pass LABELS.csv or --success/--failure logs")
+        for example in examples:
+            if not example.path.exists():
+                raise UsageError("no such log", path=example.path, hint="check the path")
+        with _progress(len(examples), "features") as advance:
+            summary = fit(resolve_model_dir(model_dir), examples, demo=demo,
+                          kind=features or DEFAULT_FEATURE_KIND, jobs=jobs, recover=recover,
+                          progress=advance)
+    except MapcliError as error:
+        _fail(error)
+    from mapcli import render
+
+    render.train_summary(_console(), summary)
+
+
+@app.command()
+def assess(
+    logs: Annotated[list[Path], typer.Argument(help="Logs (.mcap / rosbag2 dir) or runs (.npz).")],
+    model_dir: ModelDir = None,
+    demo: Annotated[str | None, typer.Option(
+        help="Demo to compare against (default: the one trained against).")] = None,
+    threshold: Annotated[float, typer.Option(
+        help="p(success) below which a part fails.")] = 0.5,
+    json_lines: Annotated[bool, typer.Option("--json", help="JSON Lines on stdout.")] = False,
+    jobs: Jobs = None,
+    recover: Recover = False,
+) -> None:
+    """Assess runs: PASS/FAIL and p(success) per log. Exit 0 all pass, 1 any fail, 2 trouble.
+
+    Example: mapcli assess -m sample_logs/model --json run.mcap
+    """
+    _State.json = json_lines
+    try:
+        from mapcli.model_store import resolve_model_dir
+        from mapcli.station import AssessFailure, assess_logs, load_assessor
+
+        if not 0.0 <= threshold <= 1.0:
+            raise UsageError(f"--threshold {threshold}", hint="give a probability in [0, 1]")
+        assessor = load_assessor(resolve_model_dir(model_dir), demo=demo)
+    except MapcliError as error:
+        _fail(error)
+    from mapcli import render
+
+    results = []
+    table = None if json_lines else render.AssessTable(_console())
+    with _progress(len(logs), "assess") as advance:
+        for result in assess_logs(assessor, logs, threshold=threshold, jobs=jobs,
+                                  recover=recover):
+            results.append(result)
+            if isinstance(result, AssessFailure):
+                _stderr(f"Error: {result.error}")
+            if json_lines:
+                sys.stdout.write(json.dumps(result.to_json()) + "\n")
+                sys.stdout.flush()
+            elif table is not None:
+                table.add(result)
+            advance()
+    if table is not None:
+        table.print()
+    if any(isinstance(r, AssessFailure) for r in results):
+        raise typer.Exit(EXIT_TROUBLE)
+    if any(r.verdict == "fail" for r in results):  # type: ignore[union-attr]
+        raise typer.Exit(EXIT_FAILED)
+
+
+@app.command()
+def simulate(
+    out_dir: Annotated[Path, typer.Argument(help="Folder for the sample datasets.")],
+    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    task: Annotated[list[str] | None, typer.Option(help="Only these tasks.")] = None,
+) -> None:
+    """Write the synthetic sample datasets (seeded, deterministic ROS 2 MCAP logs).
+
+    Example: mapcli simulate sample_logs --seed 0
+    """
+    try:
+        from mapcli.simulate import TASKS, generate_dataset_tree
+
+        unknown = sorted(set(task or []) - set(TASKS))
+        if unknown:
+            raise UsageError(f"unknown task {unknown[0]!r}", hint=f"use one of {', '.join(TASKS)}")
+        written = generate_dataset_tree(out_dir, seed=seed, tasks=tuple(task or TASKS))
+    except MapcliError as error:
+        _fail(error)
+    _info(f"wrote {len(written)} files under {out_dir}")
+
+
+def main() -> None:
+    """Console entry point: map every outcome to a documented exit code."""
+    try:
+        app(standalone_mode=False)
+    except typer.Exit as done:
+        sys.exit(done.exit_code)
+    except SystemExit:
+        raise
+    except KeyboardInterrupt:
+        _stderr("Error: interrupted")
+        sys.exit(130)
+    except MapcliError as error:  # pragma: no cover - commands catch their own
+        _stderr(f"Error: {error}")
+        sys.exit(EXIT_TROUBLE)
+    except Exception as error:  # click usage errors and bugs
+        import click
+
+        if isinstance(error, click.exceptions.ClickException):
+            error.show()
+            sys.exit(EXIT_TROUBLE)
+        if isinstance(error, click.exceptions.Abort):
+            sys.exit(130)
+        if os.environ.get("MAPCLI_DEBUG"):
+            raise
+        _stderr(f"Error: internal error ({type(error).__name__}: {error}); this is a bug in "
+                f"mapcli {__version__}: please report it with the command and log "
+                "(MAPCLI_DEBUG=1 shows the traceback)")
+        sys.exit(EXIT_BUG)

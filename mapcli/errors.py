@@ -1,0 +1,86 @@
+"""Errors that speak to the operator.
+
+Every failure a user can cause (a bad log, a bad label file, a broken model
+directory, a bad option) is a :class:`MapcliError`. The library raises them and
+never prints; the CLI renders ``str(error)`` as one line on stderr and exits
+with :attr:`MapcliError.exit_code` (2). Anything else escaping the library is a
+bug.
+
+Each message names the file, says what is wrong and what to do::
+
+    run.mcap: no wrench stream found (channels: /joint_states
+    sensor_msgs/msg/JointState 500); pass --wrench-topic
+"""
+
+from __future__ import annotations
+
+from os import PathLike
+
+EXIT_TROUBLE = 2
+
+
+class MapcliError(Exception):
+    """Base class of every error the operator can cause.
+
+    Args:
+        message: what is wrong, in the operator's words.
+        path: the file or directory concerned, if any; it leads the message.
+        hint: what to do about it; it ends the message.
+    """
+
+    exit_code: int = EXIT_TROUBLE
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        path: str | PathLike[str] | None = None,
+        hint: str | None = None,
+    ) -> None:
+        self.message = message
+        self.path = None if path is None else str(path)
+        self.hint = hint
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        text = self.message if self.path is None else f"{self.path}: {self.message}"
+        if self.hint:
+            text = f"{text}; {self.hint}"
+        return " ".join(text.split())  # always one line
+
+
+class UsageError(MapcliError):
+    """A bad option value (e.g. a malformed ``--goal``)."""
+
+
+class LogError(MapcliError):
+    """A log that cannot be read: missing, not MCAP, truncated or corrupt."""
+
+
+class TruncatedLogError(LogError):
+    """A damaged log of which only the first ``readable`` messages could be read."""
+
+    def __init__(self, message: str, *, readable: int, path: str | PathLike[str] | None = None,
+                 hint: str | None = None) -> None:
+        self.readable = readable
+        super().__init__(message, path=path, hint=hint)
+
+
+class StreamError(MapcliError):
+    """No usable wrench/pose stream, or several and no flag to choose."""
+
+
+class RunError(MapcliError):
+    """A run whose data cannot be normalized (non-finite, too short, no overlap...)."""
+
+
+class FitError(MapcliError):
+    """A run on which a wrench model cannot be fitted (e.g. constant wrench)."""
+
+
+class LabelsError(MapcliError):
+    """A labels CSV that cannot be used for training."""
+
+
+class ModelError(MapcliError):
+    """A model directory that is missing, damaged, stale or of another version."""

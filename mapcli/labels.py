@@ -1,0 +1,85 @@
+"""The labels CSV of a training set: ``log,label[,demo]``.
+
+Paths are relative to the CSV's folder. Labels are ``success``/``failure``;
+``pass``/``fail``, ``ok``/``nok``, ``1``/``0`` and ``true``/``false`` are
+accepted too, in any case.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from mapcli.errors import LabelsError
+
+SUCCESS, FAILURE = "success", "failure"
+_LABELS = {
+    "success": SUCCESS, "pass": SUCCESS, "ok": SUCCESS, "1": SUCCESS, "true": SUCCESS,
+    "failure": FAILURE, "fail": FAILURE, "nok": FAILURE, "0": FAILURE, "false": FAILURE,
+}
+
+
+@dataclass(frozen=True)
+class LabelledLog:
+    """One training example: a log (or run npz), its label and optionally its demo."""
+
+    path: Path
+    label: str
+    demo: str | None = None
+
+
+def parse_label(text: str) -> str | None:
+    """``"PASS"`` -> ``"success"``; ``None`` for anything unknown."""
+    return _LABELS.get(text.strip().lower())
+
+
+def read_labels(csv_path: str | os.PathLike[str]) -> list[LabelledLog]:
+    """Read a labels CSV.
+
+    Raises:
+        LabelsError: missing file or columns, an unknown label (naming the row), a
+            log that does not exist, a duplicate row, or no rows.
+    """
+    path = Path(csv_path)
+    if not path.is_file():
+        raise LabelsError("no such labels file", path=path, hint="check the path")
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise LabelsError(f"cannot read labels file ({type(exc).__name__})", path=path,
+                          hint="give a UTF-8 CSV with columns log,label") from None
+    reader = csv.DictReader(text.splitlines())
+    columns = [c.strip().lower() for c in (reader.fieldnames or [])]
+    if "log" not in columns or "label" not in columns:
+        raise LabelsError(
+            f"labels file needs columns log,label (found: {', '.join(columns) or 'nothing'})",
+            path=path, hint="put a header line `log,label` first")
+    reader.fieldnames = columns
+    examples: list[LabelledLog] = []
+    seen: set[Path] = set()
+    for row_number, row in enumerate(reader, start=2):
+        log_text = (row.get("log") or "").strip()
+        label_text = (row.get("label") or "").strip()
+        if not log_text and not label_text:
+            continue
+        label = parse_label(label_text)
+        if label is None:
+            raise LabelsError(
+                f"row {row_number}: unknown label {label_text!r} for {log_text!r}", path=path,
+                hint="use success/failure (or pass/fail, ok/nok, 1/0, true/false)")
+        log_path = (path.parent / log_text).resolve() if log_text else None
+        if log_path is None or not log_path.exists():
+            raise LabelsError(f"row {row_number}: log {log_text!r} does not exist", path=path,
+                              hint="paths are relative to the labels file's folder")
+        if log_path in seen:
+            raise LabelsError(f"row {row_number}: log {log_text!r} is listed twice", path=path,
+                              hint="remove the duplicate row")
+        seen.add(log_path)
+        demo = (row.get("demo") or "").strip() or None
+        examples.append(LabelledLog(log_path, label, demo))
+    if not examples:
+        raise LabelsError("labels file has no rows", path=path,
+                          hint="add one row per log: `rep_01.mcap,success`")
+    return examples

@@ -1,0 +1,321 @@
+"""The model directory: manifest, hashes, atomic replacement, a writers' lock.
+
+Layout (default ``./mapcli-model``)::
+
+    manifest.json                    format version, settings, demos, classifier, sha256 of every file
+    demos/<name>/run.npz             the demo's normalized run
+    demos/<name>/wrench_model.joblib the six GPs' hyperparameters, input scaling, log likelihoods
+    classifier.joblib                NB parameters, training features, labels, log paths and hashes
+
+joblib files are pickles: **load only model directories you trust.** The
+joblib payloads hold plain dicts, lists and floats only, never mapcli objects.
+
+Writes are atomic: a new version of the whole directory is built in a sibling
+temporary directory and swapped in with one ``renameat2(RENAME_EXCHANGE)``
+(Linux), falling back to two renames elsewhere. Readers read every file
+through one directory descriptor and check every hash against the manifest;
+a reader that races a swap retries, so it sees the old model or the new one,
+never a mix. Writers hold ``<dir>.lock`` (``flock``); a second writer is
+refused at once. Leftover temporary directories of a killed writer are
+removed by the next writer and never read.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import datetime as _dt
+import errno
+import fcntl
+import hashlib
+import io
+import json
+import os
+import shutil
+import tempfile
+import time
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mapcli import __version__
+from mapcli.errors import ModelError
+
+MODEL_FORMAT = "mapcli-model"
+MODEL_FORMAT_VERSION = 1
+DEFAULT_MODEL_DIR = "mapcli-model"
+MANIFEST = "manifest.json"
+CLASSIFIER_FILE = "classifier.joblib"
+_TMP_PREFIX = ".mapcli-tmp-"
+
+
+def demo_files(name: str) -> tuple[str, str]:
+    """Relative paths of a demo's run and wrench model files."""
+    return f"demos/{name}/run.npz", f"demos/{name}/wrench_model.joblib"
+
+
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def dump_joblib(payload: Any) -> bytes:
+    """Serialise a plain payload (dicts, lists, floats, numpy arrays) with joblib."""
+    import joblib
+
+    buffer = io.BytesIO()
+    joblib.dump(payload, buffer)
+    return buffer.getvalue()
+
+
+def load_joblib(data: bytes) -> Any:
+    import joblib
+
+    return joblib.load(io.BytesIO(data))
+
+
+@dataclass(frozen=True)
+class ModelSnapshot:
+    """A whole model directory, read consistently into memory.
+
+    Attributes:
+        path: the model directory.
+        manifest: the parsed manifest.json.
+        files: relative path -> bytes of every file listed in the manifest.
+    """
+
+    path: Path
+    manifest: Mapping[str, Any]
+    files: Mapping[str, bytes]
+
+    @property
+    def demos(self) -> Mapping[str, Any]:
+        return self.manifest.get("demos", {})
+
+    @property
+    def classifier(self) -> Mapping[str, Any] | None:
+        return self.manifest.get("classifier")
+
+
+def new_manifest() -> dict[str, Any]:
+    return {
+        "format": MODEL_FORMAT,
+        "format_version": MODEL_FORMAT_VERSION,
+        "mapcli_version": __version__,
+        "created": None,
+        "ingest": None,
+        "demos": {},
+        "classifier": None,
+        "files": {},
+    }
+
+
+def utc_now() -> str:
+    return _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
+
+
+def resolve_model_dir(path: str | os.PathLike[str] | None) -> Path:
+    """The model directory: the argument, else ``$MAPCLI_MODEL_DIR``, else ``./mapcli-model``."""
+    if path is not None:
+        return Path(path)
+    return Path(os.environ.get("MAPCLI_MODEL_DIR") or DEFAULT_MODEL_DIR)
+
+
+# --- reading ------------------------------------------------------------------
+
+
+def read_model(path: str | os.PathLike[str], *, attempts: int = 5) -> ModelSnapshot:
+    """Read and verify a whole model directory.
+
+    Raises:
+        ModelError: missing, empty, unknown format version, a file missing or
+            altered (hash mismatch). Retried a few times first, in case a writer
+            was swapping the directory while we read.
+    """
+    directory = Path(path)
+    error: ModelError | None = None
+    for attempt in range(attempts):
+        try:
+            return _read_once(directory)
+        except ModelError as exc:
+            error = exc
+            if not getattr(exc, "transient", False):
+                raise
+            time.sleep(0.05 * (attempt + 1))
+    assert error is not None
+    raise error
+
+
+def _transient(exc: ModelError) -> ModelError:
+    exc.transient = True  # type: ignore[attr-defined]
+    return exc
+
+
+def _read_once(directory: Path) -> ModelSnapshot:
+    if not directory.exists():
+        raise ModelError("no model directory", path=directory,
+                         hint="create one with `mapcli fit-demo` and `mapcli train`, "
+                              "or pass -m/--model-dir (or set MAPCLI_MODEL_DIR)")
+    if not directory.is_dir():
+        raise ModelError("not a directory", path=directory, hint="pass a model directory with -m")
+    try:
+        dir_fd = os.open(directory, os.O_RDONLY | os.O_DIRECTORY)
+    except FileNotFoundError:
+        raise _transient(ModelError("no model directory", path=directory)) from None
+    try:
+        try:
+            manifest_bytes = _read_at(dir_fd, MANIFEST)
+        except FileNotFoundError:
+            raise _transient(ModelError(
+                "no manifest.json: not a mapcli model directory (or an empty one)",
+                path=directory, hint="create it with `mapcli fit-demo`")) from None
+        manifest = _parse_manifest(manifest_bytes, directory)
+        files: dict[str, bytes] = {}
+        for rel, digest in manifest["files"].items():
+            try:
+                data = _read_at(dir_fd, rel)
+            except FileNotFoundError:
+                raise _transient(ModelError(f"model file {rel} is missing", path=directory,
+                                            hint="re-create the model with `mapcli fit-demo` "
+                                                 "and `mapcli train`")) from None
+            if sha256_bytes(data) != digest:
+                raise _transient(ModelError(
+                    f"model file {rel} does not match its hash in manifest.json "
+                    "(damaged or edited)", path=directory,
+                    hint="re-create the model with `mapcli fit-demo` and `mapcli train`"))
+            files[rel] = data
+        return ModelSnapshot(directory, manifest, files)
+    finally:
+        os.close(dir_fd)
+
+
+def _read_at(dir_fd: int, rel: str) -> bytes:
+    fd = os.open(rel, os.O_RDONLY, dir_fd=dir_fd)
+    with os.fdopen(fd, "rb") as handle:
+        return handle.read()
+
+
+def _parse_manifest(data: bytes, directory: Path) -> dict[str, Any]:
+    try:
+        manifest = json.loads(data)
+    except ValueError:
+        raise ModelError("manifest.json is not valid JSON", path=directory,
+                         hint="re-create the model with `mapcli fit-demo` and `mapcli train`"
+                         ) from None
+    if not isinstance(manifest, dict) or manifest.get("format") != MODEL_FORMAT:
+        raise ModelError("manifest.json is not a mapcli model manifest", path=directory,
+                         hint="pass a directory made by `mapcli fit-demo`")
+    version = manifest.get("format_version")
+    if version != MODEL_FORMAT_VERSION:
+        newer = isinstance(version, int) and version > MODEL_FORMAT_VERSION
+        raise ModelError(
+            f"model format version {version!r}, this mapcli {__version__} reads version "
+            f"{MODEL_FORMAT_VERSION}",
+            path=directory,
+            hint="upgrade mapcli" if newer else "re-create the model with this mapcli "
+                                                "(`mapcli fit-demo`, `mapcli train`)",
+        )
+    files = manifest.get("files")
+    if not isinstance(files, dict) or not all(
+        isinstance(k, str) and isinstance(v, str) and _safe_rel(k) for k, v in files.items()
+    ):
+        raise ModelError("manifest.json has no valid file list", path=directory,
+                         hint="re-create the model with `mapcli fit-demo`")
+    return manifest
+
+
+def _safe_rel(rel: str) -> bool:
+    parts = Path(rel).parts
+    return bool(parts) and not Path(rel).is_absolute() and ".." not in parts
+
+
+# --- writing ------------------------------------------------------------------
+
+
+@contextmanager
+def writer_lock(directory: Path) -> Iterator[None]:
+    """Hold the model's writer lock (``<dir>.lock``) or refuse at once."""
+    directory.parent.mkdir(parents=True, exist_ok=True)
+    lock_path = directory.parent / f"{directory.name}.lock"
+    fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ModelError("another mapcli fit-demo or train is writing this model",
+                             path=directory, hint="wait for it to finish and retry") from None
+        _remove_leftovers(directory)
+        yield
+    finally:
+        os.close(fd)
+
+
+def _remove_leftovers(directory: Path) -> None:
+    prefix = f"{_TMP_PREFIX}{directory.name}-"
+    for entry in directory.parent.glob(f"{prefix}*"):
+        shutil.rmtree(entry, ignore_errors=True)
+
+
+def write_model(directory: Path, manifest: Mapping[str, Any], files: Mapping[str, bytes]) -> None:
+    """Replace the model directory atomically with ``files`` plus a manifest.
+
+    The caller holds :func:`writer_lock`. ``manifest["files"]`` is filled in here.
+    """
+    full_manifest = dict(manifest)
+    full_manifest["files"] = {rel: sha256_bytes(data) for rel, data in sorted(files.items())}
+    manifest_bytes = (json.dumps(full_manifest, indent=2, sort_keys=True) + "\n").encode()
+    staging = Path(tempfile.mkdtemp(prefix=f"{_TMP_PREFIX}{directory.name}-",
+                                    dir=directory.parent))
+    try:
+        for rel, data in files.items():
+            _write_file(staging / rel, data)
+        _write_file(staging / MANIFEST, manifest_bytes)
+        _fsync_dir(staging)
+        if directory.exists():
+            _exchange(staging, directory)  # staging now holds the old model
+        else:
+            os.rename(staging, directory)
+        _fsync_dir(directory.parent)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def _write_file(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "wb") as handle:
+        handle.write(data)
+        handle.flush()
+        os.fsync(handle.fileno())
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+def _exchange(a: Path, b: Path) -> None:
+    """Swap two directories atomically (Linux renameat2), else rename twice."""
+    libc_name = ctypes.util.find_library("c")
+    libc = ctypes.CDLL(libc_name, use_errno=True) if libc_name else None
+    renameat2 = getattr(libc, "renameat2", None) if libc is not None else None
+    if renameat2 is not None:
+        result = renameat2(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b),
+                           _RENAME_EXCHANGE)
+        if result == 0:
+            return
+        err = ctypes.get_errno()
+        if err not in (errno.ENOSYS, errno.EINVAL, errno.EOPNOTSUPP):
+            raise OSError(err, os.strerror(err), str(b))
+    # Fallback: b -> old, a -> b, old -> a (readers retry through the gap).
+    old = b.parent / f"{_TMP_PREFIX}{b.name}-old-{os.getpid()}"
+    os.rename(b, old)
+    os.rename(a, b)
+    os.rename(old, a)

@@ -1,0 +1,332 @@
+"""Shaping log streams into a normalized, goal-relative run, and its npz file.
+
+A :class:`Run` is what every later step works on: ``N`` uniform time steps
+over the overlap of the pose and wrench streams, with
+
+* ``position``: R_goal^T (p - p_goal), metres, in the goal frame;
+* ``orientation``: q_goal^-1 * q, unit norm, sign canonical (w >= 0);
+* ``wrench``: Fx Fy Fz Tx Ty Tz in the sensor frame as logged (N, N·m),
+  averaged over each step's interval (a 1 kHz F/T stream is not point-sampled);
+* pose resampled at the step centres: linear interpolation for position,
+  slerp (after aligning quaternion hemispheres) for orientation.
+
+The goal is, first that applies: an explicit goal (``--goal``), the log's goal
+topic, its ``mapcli`` metadata record, else the final pose of the log with a
+warning (a jammed part stops short of its goal, so this loses information).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import zipfile
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mapcli import __version__, geometry
+from mapcli.errors import RunError, UsageError
+
+RUN_FORMAT_VERSION = 1
+DEFAULT_SAMPLES = 100
+"""Default number of time steps per run (the seed's runs had 79 to 204)."""
+MIN_SAMPLES = 10
+
+
+@dataclass(frozen=True)
+class Run:
+    """One normalized run.
+
+    Attributes:
+        t: (N,) seconds since the start of the run's window, increasing.
+        position: (N, 3) goal-relative position, metres.
+        orientation: (N, 4) goal-relative orientation, x y z w, unit, w >= 0.
+        wrench: (N, 6) Fx Fy Fz Tx Ty Tz, N and N·m, sensor frame.
+        meta: JSON-serialisable provenance (source, topics, goal, warnings...).
+    """
+
+    t: np.ndarray
+    position: np.ndarray
+    orientation: np.ndarray
+    wrench: np.ndarray
+    meta: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_steps(self) -> int:
+        return len(self.t)
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        return tuple(self.meta.get("warnings", ()))
+
+
+def parse_goal(text: str) -> np.ndarray:
+    """Parse ``"x,y,z,qx,qy,qz,qw"`` into a (7,) pose with a unit quaternion."""
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        values = np.array([float(p) for p in parts])
+    except ValueError:
+        values = np.array([])
+    if values.shape != (7,) or not np.all(np.isfinite(values)):
+        raise UsageError(
+            f"malformed --goal {text!r}",
+            hint='give seven finite numbers "x,y,z,qx,qy,qz,qw" (metres, quaternion)',
+        )
+    norm = np.linalg.norm(values[3:])
+    if norm < 1e-9:
+        raise UsageError(f"--goal {text!r} has a zero quaternion", hint="use e.g. 0,0,0,1")
+    values[3:] /= norm
+    return values
+
+
+def to_goal_frame(
+    position: np.ndarray, orientation: np.ndarray, goal: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Express poses relative to the goal.
+
+    Args:
+        position: (n, 3) positions in the world frame.
+        orientation: (n, 4) unit quaternions in the world frame (x y z w).
+        goal: (7,) goal pose x y z qx qy qz qw.
+
+    Returns:
+        ``(R_goal^T (p - p_goal), canonical(q_goal^-1 * q))``, shapes (n, 3) and (n, 4).
+    """
+    q_goal = geometry.normalize(goal[3:])
+    rotation = geometry.to_matrix(q_goal)
+    rel_position = (position - goal[:3]) @ rotation  # rows: R^T (p - p_goal)
+    rel_orientation = geometry.multiply(geometry.conjugate(q_goal), geometry.normalize(orientation))
+    return rel_position, geometry.canonical(geometry.normalize(rel_orientation))
+
+
+def interval_means(t_src: np.ndarray, values: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Average a high-rate series over each interval [edges[i], edges[i+1]).
+
+    An interval holding no sample (a stream slower than the steps) takes the
+    linear interpolation at its centre instead.
+
+    Args:
+        t_src: (n,) increasing sample times.
+        values: (n, d) samples.
+        edges: (N + 1,) increasing interval edges.
+
+    Returns:
+        (N, d) means.
+    """
+    lo = np.searchsorted(t_src, edges[:-1], side="left")
+    hi = np.searchsorted(t_src, edges[1:], side="left")
+    hi[-1] = np.searchsorted(t_src, edges[-1], side="right")  # last interval is closed
+    csum = np.vstack([np.zeros((1, values.shape[1])), np.cumsum(values, axis=0)])
+    counts = hi - lo
+    means = (csum[hi] - csum[lo]) / np.maximum(counts, 1)[:, None]
+    empty = counts == 0
+    if np.any(empty):
+        centres = 0.5 * (edges[:-1] + edges[1:])[empty]
+        means[empty] = np.column_stack(
+            [np.interp(centres, t_src, values[:, j]) for j in range(values.shape[1])]
+        )
+    return means
+
+
+def normalize_streams(streams: Any, *, samples: int = DEFAULT_SAMPLES,
+                      goal: np.ndarray | None = None) -> Run:
+    """Shape a log's streams into a :class:`Run`.
+
+    Args:
+        streams: a :class:`mapcli.logs.LogStreams`.
+        samples: number of uniform time steps N over the pose/wrench overlap.
+        goal: (7,) explicit goal pose; overrides the log's own goal.
+
+    Raises:
+        RunError: no time overlap, fewer than ``MIN_SAMPLES`` messages in it.
+    """
+    path = streams.path
+    if samples < MIN_SAMPLES:
+        raise UsageError(f"--samples {samples} is too few", hint=f"use at least {MIN_SAMPLES}")
+    wrench, pose = streams.wrench, streams.pose
+    warnings = list(streams.warnings)
+    start_ns = max(int(wrench.t_ns[0]), int(pose.t_ns[0]))
+    end_ns = min(int(wrench.t_ns[-1]), int(pose.t_ns[-1]))
+    if end_ns <= start_ns:
+        raise RunError(
+            f"pose ({pose.topic}) and wrench ({wrench.topic}) streams do not overlap in time "
+            f"(time base {wrench.time_base})",
+            path=path,
+            hint="check the topics, or try --time-base log if the sensor clocks differ",
+        )
+    # Times in seconds relative to the window start keep full precision in float64.
+    tw = (wrench.t_ns - start_ns) * 1e-9
+    tp = (pose.t_ns - start_ns) * 1e-9
+    duration = (end_ns - start_ns) * 1e-9
+    in_w = int(np.count_nonzero((tw >= 0) & (tw <= duration)))
+    in_p = int(np.count_nonzero((tp >= 0) & (tp <= duration)))
+    if min(in_w, in_p) < MIN_SAMPLES:
+        raise RunError(
+            f"only {in_w} wrench and {in_p} pose messages overlap in time "
+            f"(need at least {MIN_SAMPLES} of each)",
+            path=path,
+            hint="record a longer run or check --time-base",
+        )
+
+    if goal is not None:
+        goal_pose, goal_source = np.asarray(goal, dtype=float), "flag"
+    elif streams.goal is not None:
+        goal_pose = np.asarray(streams.goal, dtype=float)
+        goal_source = streams.goal_source
+    else:
+        goal_pose, goal_source = pose.values[-1].astype(float), "final_pose"
+        warnings.append(
+            "no goal in the log: the final pose is used as the goal, so a part that "
+            "stopped short looks as if it reached it; pass --goal or record a goal topic"
+        )
+
+    edges = np.linspace(0.0, duration, samples + 1)
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    wrench_steps = interval_means(tw, wrench.values, edges)
+    position = np.column_stack([np.interp(centres, tp, pose.values[:, j]) for j in range(3)])
+    orientation = geometry.slerp(tp, pose.values[:, 3:7], centres)
+    rel_position, rel_orientation = to_goal_frame(position, orientation, goal_pose)
+
+    meta: dict[str, Any] = {
+        "format_version": RUN_FORMAT_VERSION,
+        "mapcli_version": __version__,
+        "source": {"path": str(path), "sha256": streams.sha256},
+        "topics": {
+            "wrench": _stream_meta(wrench, start_ns, end_ns),
+            "pose": _stream_meta(pose, start_ns, end_ns),
+            "goal": streams.goal_topic,
+        },
+        "time_base": wrench.time_base,
+        "window_ns": [start_ns, end_ns],
+        "samples": samples,
+        "goal": {"pose": [float(v) for v in goal_pose], "source": goal_source},
+        "alignment": None,
+        "recovered": bool(streams.recovered),
+        "warnings": warnings,
+    }
+    return Run(centres, rel_position, rel_orientation, wrench_steps, meta)
+
+
+def _stream_meta(stream: Any, start_ns: int, end_ns: int) -> dict[str, Any]:
+    span = (int(stream.t_ns[-1]) - int(stream.t_ns[0])) * 1e-9
+    return {
+        "topic": stream.topic,
+        "type": stream.schema_name,
+        "encoding": stream.message_encoding,
+        "raw_count": int(stream.raw_count),
+        "count": len(stream.t_ns),
+        "rate_hz": (len(stream.t_ns) - 1) / span if span > 0 else 0.0,
+    }
+
+
+def with_meta(run: Run, **updates: Any) -> Run:
+    """A copy of ``run`` with ``meta`` keys replaced."""
+    return replace(run, meta={**run.meta, **updates})
+
+
+# --- npz files ----------------------------------------------------------------
+
+_ARRAYS = {"t": 1, "position": 3, "orientation": 4, "wrench": 6}
+
+
+def run_to_bytes(run: Run) -> bytes:
+    """Serialise a run as deterministic npz bytes (fixed member order and timestamps)."""
+    import io
+
+    buffer = io.BytesIO()
+    arrays = {
+        "t": np.ascontiguousarray(run.t, dtype=np.float64),
+        "position": np.ascontiguousarray(run.position, dtype=np.float64),
+        "orientation": np.ascontiguousarray(run.orientation, dtype=np.float64),
+        "wrench": np.ascontiguousarray(run.wrench, dtype=np.float64),
+        "meta": np.array(json.dumps(run.meta, sort_keys=True)),
+    }
+    # np.savez stamps members with the current time; write the zip ourselves.
+    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_STORED) as archive:
+        for name, array in arrays.items():
+            member = io.BytesIO()
+            np.lib.format.write_array(member, array, allow_pickle=False)
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            archive.writestr(info, member.getvalue())
+    return buffer.getvalue()
+
+
+def save_run(run: Run, path: str | os.PathLike[str]) -> Path:
+    """Write ``run`` to ``path`` atomically: the file is written whole or not at all."""
+    target = Path(path)
+    write_atomic(target, run_to_bytes(run))
+    return target
+
+
+def write_atomic(target: Path, data: bytes) -> None:
+    """Write bytes to a sibling temporary file, fsync, then rename over ``target``."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def load_run(path: str | os.PathLike[str]) -> Run:
+    """Load and validate a run written by :func:`save_run`.
+
+    Raises:
+        RunError: not a mapcli run file, another format version, bad shapes or values.
+    """
+    source = Path(path)
+    if not source.is_file():
+        raise RunError("no such run file", path=source, hint="check the path")
+    try:
+        data = source.read_bytes()
+    except OSError as exc:
+        raise RunError(f"cannot read run file ({exc.strerror})", path=source,
+                       hint="check the path and permissions") from None
+    return run_from_bytes(data, source)
+
+
+def run_from_bytes(raw: bytes, source: str | os.PathLike[str]) -> Run:
+    """Parse and validate npz bytes of a run; ``source`` names it in errors."""
+    import io
+
+    hint = "re-create it with `mapcli ingest`"
+    try:
+        with np.load(io.BytesIO(raw), allow_pickle=False) as data:
+            members = {name: data[name] for name in data.files}
+    except Exception as exc:  # zipfile.BadZipFile, ValueError, OSError, EOFError...
+        raise RunError(f"not a readable npz file ({type(exc).__name__})", path=source,
+                       hint=hint) from None
+    missing = [name for name in (*_ARRAYS, "meta") if name not in members]
+    if missing:
+        raise RunError(f"not a mapcli run (missing {', '.join(missing)})", path=source, hint=hint)
+    try:
+        meta = json.loads(str(members["meta"]))
+    except ValueError:
+        raise RunError("run metadata is not valid JSON", path=source, hint=hint) from None
+    version = meta.get("format_version") if isinstance(meta, dict) else None
+    if version != RUN_FORMAT_VERSION:
+        raise RunError(
+            f"run format version {version!r}, this mapcli reads {RUN_FORMAT_VERSION}",
+            path=source, hint=hint,
+        )
+    n = members["t"].shape[0] if members["t"].ndim == 1 else -1
+    for name, width in _ARRAYS.items():
+        array = members[name]
+        expected = (n,) if width == 1 else (n, width)
+        if array.shape != expected or array.dtype != np.float64:
+            raise RunError(f"array {name!r} has shape {array.shape}, expected {expected}",
+                           path=source, hint=hint)
+        if not np.all(np.isfinite(array)):
+            raise RunError(f"array {name!r} holds non-finite values", path=source, hint=hint)
+    if n < MIN_SAMPLES:
+        raise RunError(f"run has {n} steps, need at least {MIN_SAMPLES}", path=source, hint=hint)
+    return Run(members["t"], members["position"], members["orientation"], members["wrench"], meta)

@@ -1,0 +1,455 @@
+"""fit-demo, train and assess as library calls (the seed's Algorithm 1).
+
+Train: fit the demo's six wrench GPs once (``fit_demo``); for each labelled
+reproduction ingest it, DTW-align it to the demo, fit its six GPs and compute
+the similarity features against the demo's; fit Gaussian Naive Bayes on them
+(``train``). Apply: the same for one new run, then p(success) (``assess``).
+
+Nothing here prints; every operator-facing problem is a :class:`MapcliError`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mapcli import __version__
+from mapcli.alignment import align_run
+from mapcli.classifier import NaiveBayes
+from mapcli.errors import MapcliError, ModelError, UsageError
+from mapcli.features import DEFAULT_FEATURE_KIND, FEATURE_KINDS, similarity_features
+from mapcli.labels import FAILURE, SUCCESS, LabelledLog
+from mapcli.model_store import (
+    CLASSIFIER_FILE,
+    ModelSnapshot,
+    demo_files,
+    dump_joblib,
+    load_joblib,
+    new_manifest,
+    read_model,
+    sha256_bytes,
+    utc_now,
+    write_model,
+    writer_lock,
+)
+from mapcli.runs import (
+    DEFAULT_SAMPLES,
+    Run,
+    load_run,
+    normalize_streams,
+    run_from_bytes,
+    run_to_bytes,
+)
+from mapcli.wrench_models import AXES, AxisGP, InputScaling, WrenchModel, embed_inputs, fit_wrench_model
+
+KERNEL = "theta0*exp(-theta1/2*(|dt|^2+|dx|^2+1-<q,q'>^2)) + sigma2*I"
+
+
+@dataclass(frozen=True)
+class IngestSettings:
+    """How logs are turned into runs; stored per demo and reused for every run."""
+
+    samples: int = DEFAULT_SAMPLES
+    time_base: str | None = None
+    wrench_topic: str | None = None
+    pose_topic: str | None = None
+    goal_topic: str | None = None
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> IngestSettings:
+        return cls(**{k: data.get(k) for k in ("time_base", "wrench_topic", "pose_topic",
+                                                "goal_topic")},
+                   samples=int(data.get("samples", DEFAULT_SAMPLES)))
+
+
+def ingest(path: str | Path, settings: IngestSettings = IngestSettings(), *,
+           goal: np.ndarray | None = None, recover: bool = False,
+           align_to: Run | None = None) -> Run:
+    """Read a log (``.mcap`` or rosbag2 dir) into a normalized run, optionally DTW-aligned."""
+    from mapcli.logs import read_log
+
+    streams = read_log(path, wrench_topic=settings.wrench_topic, pose_topic=settings.pose_topic,
+                       goal_topic=settings.goal_topic, time_base=settings.time_base,
+                       recover=recover)
+    run = normalize_streams(streams, samples=settings.samples, goal=goal)
+    return align_run(run, align_to) if align_to is not None else run
+
+
+# --- demos --------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Demo:
+    """A fitted demonstration as stored in a model directory."""
+
+    name: str
+    run: Run
+    model: WrenchModel
+    settings: IngestSettings
+    fingerprint: str  # sha256 of its wrench_model.joblib
+
+
+@dataclass(frozen=True)
+class DemoFit:
+    """What ``fit_demo`` did."""
+
+    name: str
+    model_dir: Path
+    source: str
+    n_steps: int
+    scaling: InputScaling
+    axes: tuple[AxisGP, ...]
+    warnings: tuple[str, ...]
+    classifier_stale: bool  # True when the classifier was trained against this demo before
+    elapsed_s: float
+
+
+def _wrench_model_payload(model: WrenchModel) -> dict[str, Any]:
+    return {
+        "kernel": KERNEL,
+        "scaling": asdict(model.scaling),
+        "axes": [asdict(axis) for axis in model.axes],
+    }
+
+
+def _wrench_model_from_payload(payload: Mapping[str, Any], run: Run) -> WrenchModel:
+    scaling = InputScaling(**payload["scaling"])
+    axes = tuple(AxisGP(**axis) for axis in payload["axes"])
+    inputs = embed_inputs(run.t, run.position, run.orientation, scaling)
+    return WrenchModel(scaling=scaling, inputs=inputs, wrench=run.wrench, axes=axes)
+
+
+def load_demo(snapshot: ModelSnapshot, name: str) -> Demo:
+    """Rebuild a stored demo (its run and fitted GPs) without refitting."""
+    if name not in snapshot.demos:
+        known = ", ".join(sorted(snapshot.demos)) or "none"
+        raise ModelError(f"no demo named {name!r} (demos: {known})", path=snapshot.path,
+                         hint="pass --demo with one of them, or `mapcli fit-demo --name`")
+    run_rel, model_rel = demo_files(name)
+    try:
+        run = run_from_bytes(snapshot.files[run_rel], snapshot.path / run_rel)
+        payload = load_joblib(snapshot.files[model_rel])
+        model = _wrench_model_from_payload(payload, run)
+    except MapcliError:
+        raise
+    except Exception as exc:  # a hash-valid but unloadable file: written by another tool
+        raise ModelError(f"demo {name!r} cannot be loaded ({type(exc).__name__})",
+                         path=snapshot.path, hint="re-fit it with `mapcli fit-demo`") from None
+    settings = IngestSettings.from_dict(snapshot.demos[name].get("ingest", {}))
+    return Demo(name, run, model, settings, sha256_bytes(snapshot.files[model_rel]))
+
+
+def _read_existing(model_dir: Path) -> ModelSnapshot | None:
+    if not model_dir.exists():
+        return None
+    if model_dir.is_dir() and not any(model_dir.iterdir()):
+        return None  # an empty directory is a fresh model
+    return read_model(model_dir)
+
+
+def fit_demo(model_dir: str | Path, source: str | Path, *, name: str = "default",
+             settings: IngestSettings = IngestSettings(), goal: np.ndarray | None = None,
+             jobs: int | None = None) -> DemoFit:
+    """Fit (or re-fit) a demonstration's six wrench GPs into the model directory.
+
+    A classifier trained before is kept; if it was trained against *this* demo, it
+    becomes stale and ``assess`` refuses until ``train`` runs again.
+    """
+    _check_name(name)
+    started = time.perf_counter()
+    directory = Path(model_dir)
+    with writer_lock(directory):
+        existing = _read_existing(directory)
+        run = load_run(source) if str(source).endswith(".npz") else ingest(source, settings,
+                                                                           goal=goal)
+        scaling = InputScaling.from_demo(run.t, run.position)
+        model = fit_wrench_model(run.t, run.position, run.orientation, run.wrench, scaling,
+                                 jobs=jobs)
+        files = dict(existing.files) if existing else {}
+        manifest = dict(existing.manifest) if existing else new_manifest()
+        run_rel, model_rel = demo_files(name)
+        files[run_rel] = run_to_bytes(run)
+        files[model_rel] = dump_joblib(_wrench_model_payload(model))
+        now = utc_now()
+        manifest["created"] = manifest.get("created") or now
+        manifest["updated"] = now
+        manifest["mapcli_version"] = __version__
+        manifest["ingest"] = asdict(settings)
+        demos = dict(manifest.get("demos", {}))
+        demos[name] = {
+            "run": run_rel,
+            "wrench_model": model_rel,
+            "source": dict(run.meta.get("source", {})),
+            "goal_source": run.meta.get("goal", {}).get("source"),
+            "ingest": asdict(settings),
+            "n_steps": run.n_steps,
+            "scaling": asdict(scaling),
+            "kernel": KERNEL,
+            "fitted": now,
+        }
+        manifest["demos"] = demos
+        classifier = manifest.get("classifier")
+        stale = bool(classifier and name in classifier.get("trained_against", {}))
+        write_model(directory, manifest, files)
+    return DemoFit(name, directory, str(source), run.n_steps, scaling, model.axes,
+                   run.warnings, stale, time.perf_counter() - started)
+
+
+def _check_name(name: str) -> None:
+    if not name or not all(c.isalnum() or c in "-_." for c in name) or name.startswith("."):
+        raise UsageError(f"bad demo name {name!r}", hint="use letters, digits, - _ and .")
+
+
+# --- features -----------------------------------------------------------------
+
+
+def prepare_run(path: str | Path, demo: Demo, *, recover: bool = False) -> Run:
+    """A log or npz as a run aligned to ``demo`` (ingested with the demo's settings)."""
+    text = str(path)
+    if text.endswith(".npz"):
+        run = load_run(path)
+        alignment = run.meta.get("alignment") or {}
+        ref_sha = alignment.get("reference", {}).get("sha256")
+        demo_sha = demo.run.meta.get("source", {}).get("sha256")
+        if run.n_steps == demo.run.n_steps and ref_sha is not None and ref_sha == demo_sha:
+            return run
+        return align_run(run, demo.run)
+    return ingest(path, demo.settings, recover=recover, align_to=demo.run)
+
+
+def run_features(demo: Demo, run: Run, kind: str, *, jobs: int | None = None) -> np.ndarray:
+    """Fit the run's six GPs with the demo's input scaling; return its (6,) features."""
+    model = fit_wrench_model(run.t, run.position, run.orientation, run.wrench,
+                             demo.model.scaling, jobs=jobs)
+    return similarity_features(demo.model, model, kind)
+
+
+def _check_kind(kind: str) -> None:
+    if kind not in FEATURE_KINDS:
+        raise UsageError(f"unknown feature kind {kind!r}",
+                         hint=f"use one of {', '.join(FEATURE_KINDS)}")
+
+
+# --- training -----------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TrainSummary:
+    """What ``train`` did and how well the classifier separates its own data."""
+
+    model_dir: Path
+    demo: str
+    feature_kind: str
+    n_success: int
+    n_failure: int
+    train_accuracy: float
+    loo_accuracy: float
+    loo_confusion: np.ndarray       # (2, 2) rows actual success/failure, cols predicted
+    feature_means: dict[str, np.ndarray]  # label -> (6,)
+    elapsed_s: float
+
+
+def leave_one_out(features: np.ndarray, labels: Sequence[str]) -> np.ndarray:
+    """p(success) of each example from a classifier trained on all the others. (n,)"""
+    from mapcli.classifier import fit_naive_bayes
+
+    labels = list(labels)
+    out = np.full(len(labels), np.nan)
+    for i in range(len(labels)):
+        keep = [j for j in range(len(labels)) if j != i]
+        rest = [labels[j] for j in keep]
+        if len(set(rest)) < 2:
+            out[i] = 1.0 if rest[0] == SUCCESS else 0.0
+            continue
+        out[i] = fit_naive_bayes(features[keep], rest).p_success(features[i : i + 1])[0]
+    return out
+
+
+def confusion(labels: Sequence[str], p_success: np.ndarray, threshold: float = 0.5) -> np.ndarray:
+    """(2, 2) counts: rows actual success/failure, columns predicted success/failure."""
+    actual = np.array([label == SUCCESS for label in labels])
+    predicted = p_success >= threshold
+    return np.array([[np.sum(actual & predicted), np.sum(actual & ~predicted)],
+                     [np.sum(~actual & predicted), np.sum(~actual & ~predicted)]])
+
+
+def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str = "default",
+          kind: str = DEFAULT_FEATURE_KIND, jobs: int | None = None, recover: bool = False,
+          progress: Callable[[LabelledLog], None] | None = None) -> TrainSummary:
+    """Train the Naive Bayes classifier on labelled reproductions (seed eqs. 7-8)."""
+    from mapcli.classifier import fit_naive_bayes
+
+    _check_kind(kind)
+    started = time.perf_counter()
+    directory = Path(model_dir)
+    with writer_lock(directory):
+        snapshot = read_model(directory)
+        demos: dict[str, Demo] = {}
+        rows: list[np.ndarray] = []
+        logs: list[dict[str, Any]] = []
+        for example in examples:
+            name = example.demo or demo
+            if name not in demos:
+                demos[name] = load_demo(snapshot, name)
+            run = prepare_run(example.path, demos[name], recover=recover)
+            rows.append(run_features(demos[name], run, kind, jobs=jobs))
+            logs.append({"path": str(example.path), "label": example.label, "demo": name,
+                         "sha256": run.meta.get("source", {}).get("sha256")})
+            if progress is not None:
+                progress(example)
+        labels = [example.label for example in examples]
+        features = np.vstack(rows)
+        nb = fit_naive_bayes(features, labels)
+        loo = leave_one_out(features, labels)
+        train_p = nb.p_success(features)
+        classifier_payload = {
+            "naive_bayes": nb.to_dict(),
+            "feature_kind": kind,
+            "axes": list(AXES),
+            "features": features.tolist(),
+            "labels": labels,
+            "logs": logs,
+            "loo_p_success": loo.tolist(),
+        }
+        files = dict(snapshot.files)
+        files[CLASSIFIER_FILE] = dump_joblib(classifier_payload)
+        manifest = dict(snapshot.manifest)
+        now = utc_now()
+        manifest["updated"] = now
+        manifest["classifier"] = {
+            "file": CLASSIFIER_FILE,
+            "feature_kind": kind,
+            "default_demo": demo,
+            "trained_against": {name: d.fingerprint for name, d in sorted(demos.items())},
+            "n_success": labels.count(SUCCESS),
+            "n_failure": labels.count(FAILURE),
+            "loo_accuracy": float(np.mean((loo >= 0.5) == (np.array(labels) == SUCCESS))),
+            "trained": now,
+        }
+        write_model(directory, manifest, files)
+    actual = np.array(labels) == SUCCESS
+    return TrainSummary(
+        model_dir=directory, demo=demo, feature_kind=kind,
+        n_success=int(actual.sum()), n_failure=int((~actual).sum()),
+        train_accuracy=float(np.mean((train_p >= 0.5) == actual)),
+        loo_accuracy=float(np.mean((loo >= 0.5) == actual)),
+        loo_confusion=confusion(labels, loo),
+        feature_means={label: features[np.array(labels) == label].mean(axis=0)
+                       for label in (SUCCESS, FAILURE)},
+        elapsed_s=time.perf_counter() - started,
+    )
+
+
+# --- assessment ---------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Assessment:
+    """The verdict on one log."""
+
+    log: str
+    verdict: str            # "pass" | "fail"
+    p_success: float
+    features: tuple[float, ...]  # (6,) in AXES order
+    feature_kind: str
+    demo: str
+    model: str
+    elapsed_s: float
+    warnings: tuple[str, ...]
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "log": self.log,
+            "verdict": self.verdict,
+            "p_success": self.p_success,
+            "features": dict(zip(AXES, self.features, strict=True)),
+            "feature_kind": self.feature_kind,
+            "demo": self.demo,
+            "model": self.model,
+            "elapsed_s": round(self.elapsed_s, 3),
+            "warnings": list(self.warnings),
+        }
+
+
+@dataclass(frozen=True)
+class AssessFailure:
+    """A log that could not be assessed, with the operator-facing reason."""
+
+    log: str
+    error: str
+
+    def to_json(self) -> dict[str, Any]:
+        return {"log": self.log, "error": self.error}
+
+
+@dataclass(frozen=True)
+class Assessor:
+    """A loaded model ready to assess runs against one demo."""
+
+    model_dir: Path
+    demo: Demo
+    classifier: NaiveBayes
+    feature_kind: str
+
+    def assess(self, path: str | Path, *, threshold: float = 0.5, jobs: int | None = None,
+               recover: bool = False) -> Assessment:
+        started = time.perf_counter()
+        run = prepare_run(path, self.demo, recover=recover)
+        features = run_features(self.demo, run, self.feature_kind, jobs=jobs)
+        p = float(self.classifier.p_success(features[None, :])[0])
+        warnings = list(run.warnings)
+        if run.meta.get("recovered"):
+            warnings.append("log was damaged: assessed what could be recovered (--recover)")
+        return Assessment(
+            log=str(path), verdict="pass" if p >= threshold else "fail", p_success=p,
+            features=tuple(float(v) for v in features), feature_kind=self.feature_kind,
+            demo=self.demo.name, model=str(self.model_dir),
+            elapsed_s=time.perf_counter() - started, warnings=tuple(warnings))
+
+
+def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor:
+    """Load and verify a trained model for assessment.
+
+    Raises:
+        ModelError: no classifier yet, the demo re-fitted after training ("retrain"),
+            unknown demo, or a damaged model.
+    """
+    snapshot = read_model(model_dir)
+    entry = snapshot.classifier
+    if not entry:
+        raise ModelError("model has no classifier yet", path=snapshot.path,
+                         hint="run `mapcli train` first")
+    name = demo or entry.get("default_demo", "default")
+    loaded = load_demo(snapshot, name)
+    trained = entry.get("trained_against", {})
+    if name in trained and trained[name] != loaded.fingerprint:
+        raise ModelError(f"demo {name!r} was re-fitted after the classifier was trained",
+                         path=snapshot.path, hint="retrain: run `mapcli train` again")
+    try:
+        payload = load_joblib(snapshot.files[CLASSIFIER_FILE])
+        classifier = NaiveBayes.from_dict(payload["naive_bayes"])
+        kind = str(payload["feature_kind"])
+    except Exception as exc:
+        raise ModelError(f"classifier cannot be loaded ({type(exc).__name__})",
+                         path=snapshot.path, hint="retrain: run `mapcli train` again") from None
+    if kind != entry.get("feature_kind") or kind not in FEATURE_KINDS:
+        raise ModelError(f"classifier feature kind {kind!r} does not match the manifest's "
+                         f"{entry.get('feature_kind')!r}", path=snapshot.path,
+                         hint="retrain: run `mapcli train` again")
+    return Assessor(Path(model_dir), loaded, classifier, kind)
+
+
+def assess_logs(assessor: Assessor, logs: Iterable[str | Path], *, threshold: float = 0.5,
+                jobs: int | None = None, recover: bool = False
+                ) -> Iterator[Assessment | AssessFailure]:
+    """Assess each log; a bad log yields an :class:`AssessFailure` and the rest go on."""
+    for log in logs:
+        try:
+            yield assessor.assess(log, threshold=threshold, jobs=jobs, recover=recover)
+        except MapcliError as exc:
+            yield AssessFailure(str(log), str(exc))
