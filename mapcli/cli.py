@@ -347,6 +347,69 @@ def assess(
 
 
 @app.command()
+def evaluate(
+    datasets: Annotated[list[Path], typer.Argument(
+        help="Dataset folders, each with demo.mcap and labels.csv.")],
+    protocol: Annotated[list[str] | None, typer.Option(
+        help="states, demos or loo (repeatable; default all).")] = None,
+    features: Annotated[list[str] | None, typer.Option(
+        help="Feature kinds to compare (repeatable; default all).")] = None,
+    baselines: Annotated[bool, typer.Option(
+        help="Also run the envelope and DTW 1-NN baselines.")] = False,
+    folds: Annotated[int | None, typer.Option(
+        help="K folds for the states protocol (default leave-one-out).")] = None,
+    json_lines: Annotated[bool, typer.Option("--json", help="JSON Lines on stdout.")] = False,
+    markdown: Annotated[bool, typer.Option(help="Markdown tables on stdout.")] = False,
+    cache: Annotated[Path | None, typer.Option(
+        help="Folder caching per-run features across invocations.")] = None,
+    jobs: Jobs = None,
+) -> None:
+    """Measure accuracy per dataset, protocol and feature kind, beside the seed's numbers.
+
+    Example: mapcli evaluate sample_logs/screwing/dataset* --baselines --cache .mapcli-cache
+    """
+    _State.json = json_lines
+    try:
+        from mapcli.evaluation import (
+            BASELINES,
+            PROTOCOLS,
+            Report,
+            featurize,
+            load_dataset,
+        )
+        from mapcli.evaluation import evaluate as run_protocols
+        from mapcli.features import FEATURE_KINDS
+
+        protocols = protocol or list(PROTOCOLS)
+        kinds = features or list(FEATURE_KINDS)
+        for name in protocols:
+            if name not in PROTOCOLS:
+                raise UsageError(f"unknown protocol {name!r}", hint="use states, demos or loo")
+        for name in kinds:
+            if name not in FEATURE_KINDS:
+                raise UsageError(f"unknown feature kind {name!r}",
+                                 hint=f"use one of {', '.join(FEATURE_KINDS)}")
+        methods = kinds + (list(BASELINES) if baselines else [])
+        loaded = [load_dataset(d) for d in datasets]
+        total = sum(len(d.logs) for d in loaded)
+        with _progress(total, "fitting runs") as advance:
+            data = [featurize(d, jobs=jobs, cache=cache, progress=advance) for d in loaded]
+        report = Report(run_protocols(data, protocols=protocols, methods=methods, folds=folds))
+    except MapcliError as error:
+        _fail(error)
+    from mapcli import render
+
+    if json_lines:
+        for score in report.scores:
+            sys.stdout.write(json.dumps(score.to_json()) + "\n")
+    elif markdown:
+        command = "mapcli evaluate " + " ".join(sys.argv[2:])
+        sys.stdout.write(render.evaluation_markdown(report, methods, command))
+    else:
+        render.evaluation_table(_console(), report, methods)
+
+
+@app.command()
 def simulate(
     out_dir: Annotated[Path, typer.Argument(help="Folder for the sample datasets.")],
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,

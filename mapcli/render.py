@@ -90,3 +90,102 @@ def model_info(console: Any, snapshot: Any) -> None:
         f"{c['n_success']} successes + {c['n_failure']} failures, leave-one-out accuracy "
         f"{c.get('loo_accuracy', float('nan')):.1%}, trained {c['trained']}")
     console.print("trained against: " + ", ".join(sorted(c.get("trained_against", {}))))
+
+
+def _eval_rows(report: Any, protocol: str, methods: list[str]) -> list[list[str]]:
+    rows = []
+    keys = sorted({(s.task, s.dataset) for s in report.scores if s.protocol == protocol})
+    for task, dataset in keys:
+        seed = report.seed.get(task, {}).get(protocol)
+        index = int(dataset.removeprefix("dataset")) - 1 if dataset.startswith("dataset") else 0
+        seed_text = f"{seed[index]:.1%}" if seed and 0 <= index < len(seed) else "-"
+        cells = []
+        for method in methods:
+            found = [s for s in report.scores if (s.task, s.dataset, s.protocol, s.method)
+                     == (task, dataset, protocol, method)]
+            cells.append(f"{found[0].accuracy:.1%}" if found else "-")
+        rows.append([task, dataset, seed_text, *cells])
+    return rows
+
+
+def evaluation_table(console: Any, report: Any, methods: list[str]) -> None:
+    for protocol in ("states", "demos", "loo"):
+        rows = _eval_rows(report, protocol, methods)
+        if not rows:
+            continue
+        table = _table("task", "dataset", "seed", *methods, title=f"protocol: {protocol}")
+        for row in rows:
+            table.add_row(*row)
+        console.print(table)
+    console.print("mean accuracy: " + ", ".join(
+        f"{m} {report.mean_accuracy(m):.1%}" for m in methods))
+
+
+def evaluation_markdown(report: Any, methods: list[str], command: str) -> str:
+    titles = {"states": "Generalization to start & target states (seed Table II, row 1)",
+              "demos": "Generalization to demonstrations (seed Table II, row 2): trained on "
+                       "the dataset named, assessed on the task's other datasets",
+              "loo": "Leave-one-out over one dataset (seed Table III)"}
+    out = []
+    for protocol in ("states", "demos", "loo"):
+        rows = _eval_rows(report, protocol, methods)
+        if not rows:
+            continue
+        out.append(f"### {titles[protocol]}\n")
+        out.append("| task | dataset | seed | " + " | ".join(methods) + " |")
+        out.append("|---" * (3 + len(methods)) + "|")
+        out.extend("| " + " | ".join(row) + " |" for row in rows)
+        means = [f"{_mean(report, protocol, m):.1%}" for m in methods]
+        out.append("| **mean** | | | " + " | ".join(means) + " |\n")
+    out.append("### Leave-one-out confusion matrices (rows actual success/failure, "
+               "columns predicted success/failure)\n")
+    out.append("| task | dataset | " + " | ".join(methods) + " |")
+    out.append("|---" * (2 + len(methods)) + "|")
+    keys = sorted({(s.task, s.dataset) for s in report.scores if s.protocol == "loo"})
+    for task, dataset in keys:
+        cells = []
+        for method in methods:
+            found = [s for s in report.scores if (s.task, s.dataset, s.protocol, s.method)
+                     == (task, dataset, "loo", method)]
+            c = found[0].confusion if found else None
+            cells.append(f"[{c[0, 0]} {c[0, 1]}; {c[1, 0]} {c[1, 1]}]" if c is not None else "-")
+        out.append(f"| {task} | {dataset} | " + " | ".join(cells) + " |")
+    out.append("")
+    out.append("Mean accuracy over every protocol and dataset: " + ", ".join(
+        f"{m} {report.mean_accuracy(m):.1%}" for m in methods) + ".")
+    out.append(f"\nProduced by: `{command}`")
+    return "\n".join(out) + "\n"
+
+
+def _mean(report: Any, protocol: str, method: str) -> float:
+    values = [s.accuracy for s in report.scores if s.protocol == protocol and s.method == method]
+    return sum(values) / len(values) if values else float("nan")
+
+
+def log_info(console: Any, summary: Any) -> None:
+    """Like ``ros2 bag info``: the log, its channels, and what ingest would use."""
+    console.print(f"[bold]Files[/bold]:     {summary.path}")
+    console.print(f"[bold]Size[/bold]:      {summary.size:,} bytes   sha256 {summary.sha256[:16]}…")
+    console.print(f"[bold]Profile[/bold]:   {summary.profile or '-'}   written by "
+                  f"{summary.library or '-'}")
+    console.print(f"[bold]Duration[/bold]:  {summary.duration_s:.3f} s   "
+                  f"{summary.message_count} messages")
+    if summary.damage:
+        console.print(f"[bold red]Damaged[/bold red]:   {summary.damage} "
+                      f"({summary.readable} messages readable; --recover uses them)")
+    table = _table("topic", "type", "encoding", "count", "rate Hz", "kind")
+    for c in summary.channels:
+        table.add_row(c.topic, c.schema_name or "-", c.message_encoding, str(c.count),
+                      f"{c.rate_hz:.1f}" if c.rate_hz else "-", c.kind)
+    console.print(table)
+    console.print("[bold]ingest would use[/bold]:")
+    for pick in (summary.wrench, summary.pose, summary.goal):
+        where = pick.topic or "-"
+        console.print(f"  {pick.role:<7} {where}  ({pick.reason})")
+    goal = {"topic": f"the last message of {summary.goal.topic}",
+            "metadata": "the `mapcli` metadata record",
+            "none": "the final pose (no goal in the log: pass --goal)"}
+    console.print(f"  goal from {goal.get(summary.goal_source, summary.goal_source)}")
+    console.print(f"  time base {summary.time_base or '-'} ({summary.time_base_reason})")
+    for warning in summary.warnings:
+        console.print(f"[yellow]warning[/]: {warning}")
