@@ -67,7 +67,8 @@ def _info(text: str) -> None:
 def _console() -> Any:
     from rich.console import Console
 
-    return Console(highlight=False, soft_wrap=True)
+    # Off a terminal (a station script's log file) do not squeeze tables into 80 columns.
+    return Console(highlight=False, width=None if sys.stdout.isatty() else 200)
 
 
 def _progress(total: int, label: str) -> Any:
@@ -75,7 +76,7 @@ def _progress(total: int, label: str) -> Any:
     from contextlib import nullcontext
 
     if _State.quiet or not sys.stderr.isatty() or total < 2:
-        return nullcontext(lambda: None)
+        return nullcontext(lambda *_: None)
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
@@ -434,9 +435,7 @@ def simulate(
 def main() -> None:
     """Console entry point: map every outcome to a documented exit code."""
     try:
-        app(standalone_mode=False)
-    except typer.Exit as done:
-        sys.exit(done.exit_code)
+        app()  # standalone: usage errors exit 2 with the usage line, typer.Exit its code
     except SystemExit:
         raise
     except KeyboardInterrupt:
@@ -445,14 +444,7 @@ def main() -> None:
     except MapcliError as error:  # pragma: no cover - commands catch their own
         _stderr(f"Error: {error}")
         sys.exit(EXIT_TROUBLE)
-    except Exception as error:  # click usage errors and bugs
-        import click
-
-        if isinstance(error, click.exceptions.ClickException):
-            error.show()
-            sys.exit(EXIT_TROUBLE)
-        if isinstance(error, click.exceptions.Abort):
-            sys.exit(130)
+    except Exception as error:  # a bug: one line, not a traceback
         if os.environ.get("MAPCLI_DEBUG"):
             raise
         _stderr(f"Error: internal error ({type(error).__name__}: {error}); this is a bug in "

@@ -7,12 +7,20 @@ from typing import Any
 AXES = ("fx", "fy", "fz", "tx", "ty", "tz")
 
 
+NUMERIC = {*AXES, "theta0", "theta1", "sigma2", "log lik", "p(success)", "s", "count",
+           "rate Hz", "steps", "seed", "paper", "bhattacharyya", "predictive", "envelope",
+           "dtw_1nn"}
+
+
 def _table(*columns: str, title: str | None = None) -> Any:
     from rich.table import Table
 
     table = Table(title=title, title_justify="left", show_edge=False, pad_edge=False)
     for column in columns:
-        table.add_column(column, justify="left" if column in ("log", "axis", "what") else "right")
+        if column in NUMERIC:
+            table.add_column(column, justify="right", no_wrap=True)
+        else:
+            table.add_column(column, justify="left", overflow="fold")
     return table
 
 

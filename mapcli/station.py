@@ -21,7 +21,7 @@ import numpy as np
 from mapcli import __version__
 from mapcli.alignment import align_run
 from mapcli.classifier import NaiveBayes
-from mapcli.errors import MapcliError, ModelError, UsageError
+from mapcli.errors import LabelsError, MapcliError, ModelError, UsageError
 from mapcli.features import DEFAULT_FEATURE_KIND, FEATURE_KINDS, similarity_features
 from mapcli.labels import FAILURE, SUCCESS, LabelledLog
 from mapcli.model_store import (
@@ -285,6 +285,11 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
     from mapcli.classifier import fit_naive_bayes
 
     _check_kind(kind)
+    classes = {example.label for example in examples}
+    if len(classes) < 2:
+        present = next(iter(classes), "none")
+        raise LabelsError(f"all {len(examples)} training runs are labelled {present!r}",
+                          hint="label at least one success and one failure run to train")
     started = time.perf_counter()
     directory = Path(model_dir)
     with writer_lock(directory):

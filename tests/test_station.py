@@ -1,0 +1,128 @@
+"""fit-demo, train and assess end to end on toy logs written with the real ROS 2 writer."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+from mapcli.errors import LogError, ModelError, UsageError
+from mapcli.labels import LabelledLog, read_labels
+from mapcli.model_store import read_model
+from mapcli.station import (
+    AssessFailure,
+    IngestSettings,
+    assess_logs,
+    fit_demo,
+    ingest,
+    load_assessor,
+    prepare_run,
+    train,
+)
+
+
+@pytest.fixture
+def model(tmp_path, toy_model):
+    target = tmp_path / "model"
+    shutil.copytree(toy_model, target)
+    return target
+
+
+def test_assess_separates_toy_successes_from_failures(toy_model, toy_dataset):
+    assessor = load_assessor(toy_model)
+    rows = read_labels(toy_dataset / "labels.csv")
+    results = list(assess_logs(assessor, [r.path for r in rows], jobs=1))
+    verdicts = ["pass" if r.label == "success" else "fail" for r in rows]
+    assert [r.verdict for r in results] == verdicts
+    assert all(0.0 <= r.p_success <= 1.0 for r in results)
+    assert results[0].feature_kind == "bhattacharyya"
+    assert results[0].demo == "default"
+
+
+def test_manifest_records_settings_demos_and_hashes(toy_model):
+    snap = read_model(toy_model)
+    m = snap.manifest
+    assert m["demos"]["default"]["ingest"]["samples"] == 40
+    assert m["classifier"]["feature_kind"] == "bhattacharyya"
+    assert m["classifier"]["n_success"] == 4 and m["classifier"]["n_failure"] == 4
+    assert set(m["files"]) == {"classifier.joblib", "demos/default/run.npz",
+                               "demos/default/wrench_model.joblib"}
+
+
+def test_npz_and_mcap_inputs_give_the_same_verdict(toy_model, toy_dataset, tmp_path):
+    from mapcli.runs import save_run
+
+    assessor = load_assessor(toy_model)
+    log = toy_dataset / "rep_05.mcap"
+    aligned = prepare_run(log, assessor.demo)
+    npz = save_run(aligned, tmp_path / "rep_05.npz")
+    a, b = assessor.assess(log, jobs=1), assessor.assess(npz, jobs=1)
+    assert a.p_success == b.p_success and a.features == b.features
+
+
+def test_assess_is_deterministic_across_jobs(toy_model, toy_dataset):
+    assessor = load_assessor(toy_model)
+    a = assessor.assess(toy_dataset / "rep_02.mcap", jobs=1)
+    b = assessor.assess(toy_dataset / "rep_02.mcap", jobs=2)
+    assert a.features == b.features and a.p_success == b.p_success
+
+
+def test_refitting_the_trained_demo_requires_retraining(model, toy_dataset):
+    fit_demo(model, toy_dataset / "rep_01.mcap", settings=IngestSettings(samples=40), jobs=1)
+    with pytest.raises(ModelError, match="retrain"):
+        load_assessor(model)
+    train(model, read_labels(toy_dataset / "labels.csv"), jobs=1)
+    assert load_assessor(model).feature_kind == "paper"  # the default kind
+
+
+def test_a_second_demo_keeps_the_classifier(model, toy_dataset):
+    result = fit_demo(model, toy_dataset / "rep_02.mcap", name="d2",
+                      settings=IngestSettings(samples=40), jobs=1)
+    assert not result.classifier_stale
+    assert load_assessor(model).demo.name == "default"
+    transfer = load_assessor(model, demo="d2")
+    assert transfer.demo.name == "d2"
+    assert transfer.assess(toy_dataset / "rep_03.mcap", jobs=1).demo == "d2"
+    with pytest.raises(ModelError, match=r"no demo named .d3. \(demos: d2, default\)"):
+        load_assessor(model, demo="d3")
+
+
+def test_failed_train_leaves_the_model_as_it_was(model, toy_dataset, tmp_path):
+    before = {p: p.read_bytes() for p in model.rglob("*") if p.is_file()}
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"not an mcap file at all")
+    examples = read_labels(toy_dataset / "labels.csv") + [LabelledLog(bad, "failure")]
+    with pytest.raises(LogError, match="bad.mcap"):
+        train(model, examples, jobs=1)
+    after = {p: p.read_bytes() for p in model.rglob("*") if p.is_file()}
+    assert after == before
+
+
+def test_bad_log_is_reported_and_the_rest_assessed(toy_model, toy_dataset, tmp_path):
+    missing = tmp_path / "missing.mcap"
+    results = list(assess_logs(load_assessor(toy_model),
+                               [toy_dataset / "rep_01.mcap", missing], jobs=1))
+    assert results[0].verdict == "pass"
+    assert isinstance(results[1], AssessFailure)
+    assert "missing.mcap" in results[1].error
+
+
+def test_no_classifier_yet(tmp_path, toy_dataset):
+    fit_demo(tmp_path / "m", toy_dataset / "demo.mcap", settings=IngestSettings(samples=40),
+             jobs=1)
+    with pytest.raises(ModelError, match="no classifier yet.*mapcli train"):
+        load_assessor(tmp_path / "m")
+
+
+def test_unknown_feature_kind_and_bad_demo_name(model, toy_dataset):
+    with pytest.raises(UsageError, match="unknown feature kind"):
+        train(model, read_labels(toy_dataset / "labels.csv"), kind="nope")
+    with pytest.raises(UsageError, match="bad demo name"):
+        fit_demo(model, toy_dataset / "demo.mcap", name="../x")
+
+
+def test_ingest_then_align_gives_the_demo_steps(toy_dataset):
+    demo = ingest(toy_dataset / "demo.mcap", IngestSettings(samples=40))
+    run = ingest(toy_dataset / "rep_01.mcap", IngestSettings(samples=55), align_to=demo)
+    assert run.n_steps == 40
+    np.testing.assert_array_equal(run.t, demo.t)
+    assert run.meta["alignment"]["own_steps"] == 55
