@@ -1,0 +1,182 @@
+"""Gaussian Naive Bayes on the similarity features (seed eqs. 7-8).
+
+Each feature ``m_k`` is normal given the class ``c_l`` (failure or success)::
+
+    p(m_k | c_l) = N(m_k | mu_kl, sigma_kl^2)                      (eq. 7)
+    p(c_l | m) ∝ p(c_l) prod_k p(m_k | c_l)                         (eq. 8)
+
+with maximum-likelihood means and variances. Fitting uses scikit-learn's
+``GaussianNB`` (imported only inside :func:`fit_naive_bayes`: it costs about a
+second to import, and assessing a part runs in a fresh process); prediction is
+plain numpy in log space, so extreme feature values neither overflow nor give
+0/0, and it matches ``GaussianNB.predict_proba``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mapcli.errors import FitError, LabelsError, ModelError
+
+CLASSES: tuple[str, ...] = ("failure", "success")
+"""Class labels, in the (sorted) order of the classifier's columns."""
+
+
+@dataclass(frozen=True, eq=False)
+class NaiveBayes:
+    """A fitted Gaussian Naive Bayes classifier.
+
+    Attributes:
+        classes: ``("failure", "success")``.
+        class_prior: ndarray of shape (2,), ``p(c_l)``.
+        theta: ndarray of shape (2, n_features), the means ``mu_kl``.
+        var: ndarray of shape (2, n_features), the variances ``sigma_kl^2``,
+            already including the smoothing ``var_smoothing * max_k var(m_k)``.
+        var_smoothing: the smoothing fraction used when fitting.
+    """
+
+    classes: tuple[str, ...]
+    class_prior: np.ndarray
+    theta: np.ndarray
+    var: np.ndarray
+    var_smoothing: float
+
+    def __post_init__(self) -> None:
+        for name in ("class_prior", "theta", "var"):
+            array = np.array(getattr(self, name), dtype=float)
+            array.setflags(write=False)
+            object.__setattr__(self, name, array)
+        object.__setattr__(self, "classes", tuple(self.classes))
+
+    @property
+    def n_features(self) -> int:
+        """Number of features per run."""
+        return int(self.theta.shape[1])
+
+    def joint_log_likelihood(self, X: np.ndarray) -> np.ndarray:
+        """``ln p(c_l) + sum_k ln N(m_k | mu_kl, sigma_kl^2)`` (eqs. 7-8, unnormalised).
+
+        Args:
+            X: ndarray of shape (n, n_features), or (n_features,) for one run.
+
+        Returns:
+            ndarray of shape (n, 2).
+        """
+        X = self._check(X)
+        log_norm = -0.5 * np.sum(np.log(2.0 * math.pi * self.var), axis=1)          # (2,)
+        quad = ((X[:, None, :] - self.theta[None, :, :]) ** 2 / self.var[None]).sum(axis=2)
+        return np.log(self.class_prior) + log_norm - 0.5 * quad
+
+    def predict_proba(self, X: np.ndarray) -> np.ndarray:
+        """Posterior class probabilities ``p(c_l | m)`` (eq. 8).
+
+        Args:
+            X: ndarray of shape (n, n_features), or (n_features,) for one run.
+
+        Returns:
+            ndarray of shape (n, 2), rows summing to 1, columns in :attr:`classes` order.
+        """
+        jll = self.joint_log_likelihood(X)
+        top = jll.max(axis=1, keepdims=True)
+        log_evidence = top + np.log(np.exp(jll - top).sum(axis=1, keepdims=True))
+        return np.exp(jll - log_evidence)
+
+    def p_success(self, X: np.ndarray) -> np.ndarray:
+        """``p(success | m)``, ndarray of shape (n,)."""
+        return self.predict_proba(X)[:, self.classes.index("success")]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain floats and lists, for JSON or joblib."""
+        return {
+            "classes": list(self.classes),
+            "class_prior": [float(v) for v in self.class_prior],
+            "theta": [[float(v) for v in row] for row in self.theta],
+            "var": [[float(v) for v in row] for row in self.var],
+            "var_smoothing": float(self.var_smoothing),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> NaiveBayes:
+        """Inverse of :meth:`to_dict`.
+
+        Raises:
+            ModelError: missing keys, wrong shapes or non-finite values.
+        """
+        try:
+            model = cls(classes=tuple(str(c) for c in data["classes"]),
+                        class_prior=np.asarray(data["class_prior"], dtype=float),
+                        theta=np.asarray(data["theta"], dtype=float),
+                        var=np.asarray(data["var"], dtype=float),
+                        var_smoothing=float(data["var_smoothing"]))
+        except (KeyError, TypeError, ValueError) as error:
+            raise ModelError(f"the classifier parameters are damaged ({error!r}); "
+                             "retrain the model") from None
+        n_classes = len(model.classes)
+        if (model.classes != CLASSES or model.class_prior.shape != (n_classes,)
+                or model.theta.ndim != 2 or model.theta.shape[0] != n_classes
+                or model.var.shape != model.theta.shape
+                or not all(np.all(np.isfinite(a)) for a in (model.class_prior, model.theta,
+                                                           model.var))
+                or np.any(model.var <= 0.0) or np.any(model.class_prior <= 0.0)):
+            raise ModelError("the classifier parameters are damaged (wrong classes, shapes "
+                             "or values); retrain the model")
+        return model
+
+    def _check(self, X: np.ndarray) -> np.ndarray:
+        X = np.asarray(X, dtype=float)
+        if X.ndim == 1:
+            X = X[None, :]
+        if X.ndim != 2 or X.shape[1] != self.n_features:
+            raise FitError(f"features of shape {X.shape} do not fit a classifier trained on "
+                           f"{self.n_features} features per run")
+        return X
+
+
+def fit_naive_bayes(X: np.ndarray, labels: Sequence[str], *,
+                    var_smoothing: float = 1e-9) -> NaiveBayes:
+    """Fit eq. 7 by maximum likelihood (scikit-learn's ``GaussianNB``).
+
+    Args:
+        X: ndarray of shape (n_runs, n_features), one feature vector per run.
+        labels: ``"failure"`` or ``"success"`` for each run.
+        var_smoothing: fraction of the largest feature variance added to every
+            variance, as in ``GaussianNB``.
+
+    Returns:
+        The fitted :class:`NaiveBayes`.
+
+    Raises:
+        LabelsError: unknown labels, or only one class present.
+        FitError: mis-shaped or non-finite features, or features that do not
+            vary at all.
+    """
+    X = np.asarray(X, dtype=float)
+    labels = [str(label) for label in labels]
+    if X.ndim != 2 or X.shape[0] != len(labels) or X.shape[0] == 0:
+        raise FitError(f"features of shape {X.shape} do not match {len(labels)} labels; "
+                       "expected one feature row per labelled run")
+    if not np.all(np.isfinite(X)):
+        raise FitError("some training features are not finite")
+    unknown = sorted(set(labels) - set(CLASSES))
+    if unknown:
+        raise LabelsError(f"unknown labels {', '.join(map(repr, unknown))}; use "
+                          f"{' or '.join(CLASSES)}")
+    present = sorted(set(labels))
+    if len(present) < 2:
+        raise LabelsError(f"all {len(labels)} labelled runs are {present[0]!r}; label at "
+                          "least one failure and one success run to train")
+    if float(np.max(np.ptp(X, axis=0))) == 0.0:
+        raise FitError("every training feature has the same value in all runs, so the "
+                       "classes cannot be told apart; check the feature kind")
+    from sklearn.naive_bayes import GaussianNB
+
+    gnb = GaussianNB(var_smoothing=var_smoothing).fit(X, np.asarray(labels))
+    order = [list(gnb.classes_).index(c) for c in CLASSES]
+    return NaiveBayes(classes=CLASSES, class_prior=gnb.class_prior_[order],
+                      theta=gnb.theta_[order], var=gnb.var_[order],
+                      var_smoothing=float(var_smoothing))

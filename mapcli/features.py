@@ -1,0 +1,191 @@
+"""Similarity features between a demonstration's and a run's wrench GPs (seed eqs. 5-6).
+
+Three kinds, one value per wrench axis k (:data:`~mapcli.wrench_models.AXES`):
+
+``paper`` (the seed, eqs. 5-6)
+    The Hellinger distance between the two zero-mean GPs, i.e. between
+    ``N(0, K1)`` and ``N(0, K2)`` with ``K1 = K_k^demo`` (demo inputs, demo
+    hyperparameters, noise included) and ``K2 = K_k^rep`` (run inputs, run
+    hyperparameters), both N x N::
+
+        h_k = sqrt(1 - BC_k),    BC_k = |K1|^(1/4) |K2|^(1/4) / |(K1 + K2) / 2|^(1/2)   (eq. 5)
+        m_k = h_k / sum_j h_j                                                         (eq. 6)
+
+    The seed prints ``sqrt(1/2 |K1 + K2|)`` in the denominator; for N x N
+    matrices the Hellinger distance needs ``|(K1 + K2)/2|^(1/2)`` (otherwise
+    it is not bounded by 1), which is what is computed. If every ``h_k`` is 0
+    (a model against itself), ``m_k = 1/6``.
+
+``bhattacharyya``
+    The unnormalised Bhattacharyya distance of the same two Gaussians,
+    ``-ln BC_k = -ln(1 - h_k^2)``. Unlike ``h_k`` it does not saturate at 1
+    when N is large.
+
+``predictive``
+    The Bhattacharyya distance between the two GPs' posterior predictive
+    distributions of the latent ``f_k`` at the demo's inputs ``X_d``, each GP
+    conditioned on its own data::
+
+        mu1 = K_dd^1 (K^1)^-1 w^demo,   S1 = K_dd^1 - K_dd^1 (K^1)^-1 K_dd^1
+        mu2 = K_rd^2^T (K^2)^-1 w^rep,  S2 = K_dd^2 - K_rd^2^T (K^2)^-1 K_rd^2
+
+    (``K^i`` with noise at the model's own inputs, ``K_dd^i`` and ``K_rd^2``
+    noise-free kernels of model i at the demo inputs and between run and demo
+    inputs), then with ``S1' = S1 + eps I``, ``S2' = S2 + eps I``,
+    ``S = (S1' + S2') / 2``::
+
+        D_B = 1/8 (mu1 - mu2)^T S^-1 (mu1 - mu2) + 1/2 ln(|S| / sqrt(|S1'| |S2'|))
+
+    The posterior covariances are near-singular: ``S1``'s eigenvalues are
+    ``lam sigma2 / (lam + sigma2) < sigma2`` (demo noise) and many are tiny.
+    The jitter ``eps_k = max(1e-2 sigma2_k^demo, 1e-10 (theta0_k^demo +
+    theta0_k^rep))`` floors them at a hundredth of the demo's noise variance:
+    mean differences well below the sensor noise do not count, ``cond(S1') <=
+    101``, and the rounding error of ``K - V^T V`` (about ``1e-14 theta0``)
+    stays far below it. ``eps`` depends on the demo only (up to the floor),
+    so all runs compared with one demo share it.
+
+All log-determinants come from Cholesky factors (:func:`log_det`), so nothing
+over- or underflows at N = 200 and beyond, and the features are computed from
+``ln BC`` directly rather than from ``h``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.linalg import solve_triangular
+
+from mapcli.errors import FitError, UsageError
+from mapcli.wrench_models import (
+    AXES,
+    AxisGP,
+    WrenchModel,
+    cholesky,
+    kernel_matrix,
+    log_det,
+    single_threaded_blas,
+)
+
+FEATURE_KINDS: tuple[str, ...] = ("paper", "bhattacharyya", "predictive")
+"""Feature kinds :func:`similarity_features` computes."""
+
+DEFAULT_FEATURE_KIND = "paper"
+
+PREDICTIVE_JITTER = 1e-2
+"""``eps_k`` of the predictive feature, as a fraction of the demo's noise variance."""
+
+_PREDICTIVE_FLOOR = 1e-10  # eps_k >= this times theta0^demo + theta0^rep
+
+
+def log_affinity(k1: np.ndarray, k2: np.ndarray) -> float:
+    """``ln BC`` of ``N(0, K1)`` and ``N(0, K2)`` (the log of eq. 5's ratio).
+
+    ``ln BC = 1/4 ln|K1| + 1/4 ln|K2| - 1/2 ln|(K1 + K2) / 2|``, from Cholesky
+    log-determinants; it is <= 0 and 0 exactly for identical matrices.
+
+    Args:
+        k1: symmetric positive definite ndarray of shape (N, N).
+        k2: symmetric positive definite ndarray of shape (N, N).
+
+    Raises:
+        FitError: mismatched shapes or a matrix that is not positive definite.
+    """
+    k1 = np.asarray(k1, dtype=float)
+    k2 = np.asarray(k2, dtype=float)
+    if k1.ndim != 2 or k1.shape != k2.shape or k1.shape[0] != k1.shape[1]:
+        raise FitError(f"cannot compare covariances of shapes {k1.shape} and {k2.shape}")
+    with single_threaded_blas():
+        return _log_affinity(k1, k2)
+
+
+def _log_affinity(k1: np.ndarray, k2: np.ndarray) -> float:
+    ld1 = log_det(cholesky(k1)[0])
+    ld2 = log_det(cholesky(k2)[0])
+    ld_mean = log_det(cholesky(0.5 * (k1 + k2))[0])
+    return min(0.25 * ld1 + 0.25 * ld2 - 0.5 * ld_mean, 0.0)
+
+
+def hellinger(k1: np.ndarray, k2: np.ndarray) -> float:
+    """Hellinger distance ``h = sqrt(1 - BC)`` of ``N(0, K1)`` and ``N(0, K2)`` (eq. 5).
+
+    Args:
+        k1: symmetric positive definite ndarray of shape (N, N).
+        k2: symmetric positive definite ndarray of shape (N, N).
+
+    Returns:
+        A float in ``[0, 1]``.
+    """
+    return _hellinger_from_log_affinity(log_affinity(k1, k2))
+
+
+def _hellinger_from_log_affinity(log_bc: float) -> float:
+    return min(max(math.sqrt(max(-math.expm1(log_bc), 0.0)), 0.0), 1.0)
+
+
+def similarity_features(demo: WrenchModel, run: WrenchModel, kind: str) -> np.ndarray:
+    """The six similarity features of a run against the demonstration.
+
+    Args:
+        demo: the demonstration's wrench model.
+        run: the run's wrench model, DTW-aligned onto the demo's N steps.
+        kind: one of :data:`FEATURE_KINDS` (see the module notes).
+
+    Returns:
+        ndarray of shape (6,), in :data:`~mapcli.wrench_models.AXES` order:
+        ``m_k`` (eq. 6) for ``paper``, ``-ln BC_k`` for ``bhattacharyya``,
+        ``D_B`` of the posteriors for ``predictive``.
+
+    Raises:
+        UsageError: unknown ``kind``.
+        FitError: the two models have different numbers of steps.
+    """
+    if kind not in FEATURE_KINDS:
+        raise UsageError(f"unknown feature kind {kind!r}; choose one of "
+                         f"{', '.join(FEATURE_KINDS)}")
+    if demo.n_steps != run.n_steps:
+        raise FitError(f"the run has {run.n_steps} time steps and the demonstration "
+                       f"{demo.n_steps}; align the run onto the demonstration with DTW first")
+    with single_threaded_blas():
+        if kind == "predictive":
+            return np.array([_predictive_distance(demo, run, k) for k in range(len(AXES))])
+        log_bc = np.array([_log_affinity(demo.covariance(k), run.covariance(k))
+                           for k in range(len(AXES))])
+    if kind == "bhattacharyya":
+        return np.maximum(-log_bc, 0.0)
+    h = np.array([_hellinger_from_log_affinity(float(v)) for v in log_bc])   # eq. 5
+    total = float(h.sum())
+    if total == 0.0:
+        return np.full(len(AXES), 1.0 / len(AXES))
+    return h / total                                                         # eq. 6
+
+
+def _posterior(model: WrenchModel, k: int, test_inputs: np.ndarray) -> tuple[np.ndarray,
+                                                                             np.ndarray]:
+    """Mean (M,) and covariance (M, M) of axis k's latent f at ``test_inputs`` (M, 14)."""
+    gp: AxisGP = model.axes[k]
+    lower = cholesky(model.covariance(k))[0]                                  # zeros above
+    cross = kernel_matrix(model.inputs, test_inputs, gp.theta0, gp.theta1)     # (N, M)
+    v = solve_triangular(lower, cross, lower=True, check_finite=False)
+    beta = solve_triangular(lower, model.wrench[:, k], lower=True, check_finite=False)
+    prior = kernel_matrix(test_inputs, test_inputs, gp.theta0, gp.theta1)
+    cov = prior - v.T @ v
+    return v.T @ beta, 0.5 * (cov + cov.T)
+
+
+def _predictive_distance(demo: WrenchModel, run: WrenchModel, k: int) -> float:
+    """Bhattacharyya distance of the two posteriors at the demo inputs (module notes)."""
+    mu1, s1 = _posterior(demo, k, demo.inputs)
+    mu2, s2 = _posterior(run, k, demo.inputs)
+    eps = max(PREDICTIVE_JITTER * demo.axes[k].sigma2,
+              _PREDICTIVE_FLOOR * (demo.axes[k].theta0 + run.axes[k].theta0))
+    diag = np.diag_indices_from(s1)
+    s1[diag] += eps
+    s2[diag] += eps
+    s = 0.5 * (s1 + s2)
+    factor = cholesky(s)[0]
+    delta = solve_triangular(factor, mu1 - mu2, lower=True, check_finite=False)
+    mahalanobis = float(delta @ delta)
+    log_ratio = log_det(factor) - 0.5 * (log_det(cholesky(s1)[0]) + log_det(cholesky(s2)[0]))
+    return max(0.125 * mahalanobis + 0.5 * log_ratio, 0.0)
