@@ -55,7 +55,7 @@ WRENCH_TOPIC, POSE_TOPIC, GOAL_TOPIC = "/ft_sensor/wrench", "/robot/ee_pose", "/
 WRENCH_FRAME, POSE_FRAME = "ft_sensor", "base_link"
 FT_DECIMATION = 4  # 1 kHz simulation -> 250 Hz F/T
 POSE_DECIMATION = 10  # -> 100 Hz pose
-FT_CLOCK_OFFSET_S, ROBOT_CLOCK_OFFSET_S = 0.8, -0.3  # header clock minus log clock
+SENSOR_CLOCK_OFFSET_S = 0.8  # header clock (robot controller, stamps both streams) minus log clock
 FORCE_LSB, TORQUE_LSB, POSITION_LSB, QUAT_LSB = 2.0**-6, 2.0**-10, 2.0**-17, 2.0**-20
 SENSOR_TO_TCP_M = 0.12  # the wrench is about the sensor origin, 12 cm behind the TCP
 TOOL_MASS_KG = 0.2  # tool and part beyond the sensor, centre of mass half-way to the TCP
@@ -522,8 +522,8 @@ def _sense(traj: st.Trajectory, *, task: str, kind: str, mode: str, demo_style: 
     gq[rng.uniform(size=len(gq)) < 0.5] *= -1.0
 
     t0 = int(1_718_000_000 + rng.integers(0, 90 * 86400)) * 10**9
-    ft_off = FT_CLOCK_OFFSET_S + rng.uniform(-0.02, 0.02)
-    robot_off = ROBOT_CLOCK_OFFSET_S + rng.uniform(-0.01, 0.01)
+    ft_off = SENSOR_CLOCK_OFFSET_S + rng.uniform(-0.02, 0.02)
+    robot_off = ft_off  # one sensor clock stamps both streams
 
     def stamps(t: np.ndarray, offset: float) -> np.ndarray:
         return t0 + np.round((t + offset) * 1e9).astype(np.int64)
