@@ -14,7 +14,7 @@ renormalised), and the step's time is the reference's: the seed's "same
 duration with N time steps". The run's own duration stays in its metadata.
 
 Why our own DTW: the cost matrix for N ~ 100-200 is tiny, the recurrence is
-twenty lines of numpy-fed Python, and owning it avoids a compiled dependency
+a short loop over anti-diagonals, and owning it avoids a compiled dependency
 (dtaidistance, tslearn) for a function whose invariants we test directly
 (monotone, continuous path; zero cost for identical series).
 """
@@ -64,32 +64,58 @@ def dtw(reference: np.ndarray, query: np.ndarray) -> Warp:
     if n == 0 or m == 0:
         raise ValueError("dtw needs two non-empty series")
     dist = np.sqrt(((ref[:, None, :] - qry[None, :, :]) ** 2).sum(axis=-1))
-    acc = np.full((n + 1, m + 1), np.inf)
-    acc[0, 0] = 0.0
-    dist_rows = dist.tolist()
-    acc_rows = acc.tolist()
-    for i in range(1, n + 1):
-        prev, row, drow = acc_rows[i - 1], acc_rows[i], dist_rows[i - 1]
-        left = row[0]
-        for j in range(1, m + 1):
-            best = prev[j - 1]
-            if prev[j] < best:
-                best = prev[j]
-            if left < best:
-                best = left
-            left = drow[j - 1] + best
-            row[j] = left
-    acc = np.array(acc_rows)
-    # Backtrack from (n, m) to (1, 1).
+    acc = _accumulated(dist)
+    # Backtrack from (n, m) to (1, 1); ties prefer the diagonal, then the reference step.
+    rows = acc.tolist()
     i, j = n, m
     steps = [(n - 1, m - 1)]
     while i > 1 or j > 1:
-        candidates = ((acc[i - 1, j - 1], i - 1, j - 1), (acc[i - 1, j], i - 1, j),
-                      (acc[i, j - 1], i, j - 1))
+        candidates = ((rows[i - 1][j - 1], i - 1, j - 1), (rows[i - 1][j], i - 1, j),
+                      (rows[i][j - 1], i, j - 1))
         _, i, j = min(candidates, key=lambda c: c[0])
         steps.append((i - 1, j - 1))
     path = np.array(steps[::-1], dtype=np.int64)
     return Warp(path=path, cost=float(acc[n, m]))
+
+
+def _accumulated(dist: np.ndarray) -> np.ndarray:
+    """The accumulated-cost matrix of DTW, computed one anti-diagonal at a time.
+
+    ``acc[i, j] = dist[i-1, j-1] + min(acc[i-1, j-1], acc[i-1, j], acc[i, j-1])``
+    with ``acc[0, 0] = 0`` and ``inf`` elsewhere on the borders. The cells of an
+    anti-diagonal ``i + j = k`` depend only on the two before it, so each is one
+    vectorised step. They are stored skewed, ``skew[k, i] = acc[i, k - i]``,
+    which makes every step three ufuncs on slices; each cell is still one exact
+    ``min`` and one addition, so the result is bit-identical to the plain
+    row-by-row recurrence.
+
+    Args:
+        dist: ndarray of shape (n, m), local distances.
+
+    Returns:
+        ndarray of shape (n + 1, m + 1), a read-only view.
+    """
+    n, m = dist.shape
+    diagonals = n + m + 1
+    # local[k, i] = dist[i - 1, k - i - 1], inf outside: a skewed view of a padded copy
+    # whose row i holds dist[i - 1] from column n + 1 on (column c = k - i + n).
+    width = 2 * n + m + 1
+    padded = np.full((n + 1, width), np.inf)
+    padded[1:, n + 1:n + 1 + m] = dist
+    local = np.lib.stride_tricks.as_strided(
+        padded.ravel()[n:], shape=(diagonals, n + 1),
+        strides=(padded.itemsize, padded.itemsize * (width - 1)), writeable=False)
+    skew = np.full((diagonals, n + 1), np.inf)
+    skew[0, 0] = 0.0
+    best = np.empty(n)
+    for k in range(2, diagonals):
+        np.minimum(skew[k - 2, :n], skew[k - 1, :n], out=best)    # (i-1, j-1) and (i-1, j)
+        np.minimum(best, skew[k - 1, 1:], out=best)               # (i, j-1)
+        np.add(local[k, 1:], best, out=skew[k, 1:])
+    # acc[i, j] = skew[i + j, i]
+    return np.lib.stride_tricks.as_strided(
+        skew, shape=(n + 1, m + 1), strides=(skew.itemsize * (n + 2), skew.itemsize * (n + 1)),
+        writeable=False)
 
 
 def align_run(run: Run, reference: Run) -> Run:

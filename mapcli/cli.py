@@ -10,7 +10,12 @@ Exit codes (like ``diff`` and ``cmp``):
 
 Heavy modules (scipy, joblib, the MCAP decoders) are imported inside the
 commands that need them, so ``mapcli --help`` and ``mapcli assess`` start fast;
-scikit-learn is imported only by ``train`` and ``evaluate``.
+scikit-learn is imported only by ``train`` and ``evaluate``; matplotlib only with
+``--report`` (an optional extra: ``pip install 'mapcli[plot]'``).
+
+Progress bars (rich, on stderr) appear only when stderr is a terminal, for
+commands that work through several logs; ``--quiet`` (before or after the
+command name) leaves only errors and results.
 """
 
 from __future__ import annotations
@@ -34,7 +39,8 @@ app = typer.Typer(
     help="Pass/fail verdicts for force-interaction assembly steps (snap-fits, screws) from "
     "MCAP logs, with Movement Assessment Primitives: per-axis wrench GPs compared with a "
     "demonstration's, classified by Gaussian Naive Bayes.\n\n"
-    "Example: mapcli assess -m sample_logs/model sample_logs/square_snap_fit/dataset1/rep_01.mcap",
+    "\b\nExample: mapcli assess -m sample_logs/model "
+    "sample_logs/screwing/dataset1/rep_01.mcap",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
@@ -80,8 +86,11 @@ def _progress(total: int, label: str) -> Any:
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
+    # rich's live display would route stdout through the stderr console; keep stdout
+    # (JSON lines, tables) where the caller sent it unless it is the same terminal.
     progress = Progress("{task.description}", BarColumn(), MofNCompleteColumn(),
-                        TimeElapsedColumn(), console=Console(stderr=True), transient=True)
+                        TimeElapsedColumn(), console=Console(stderr=True), transient=True,
+                        redirect_stdout=sys.stdout.isatty())
 
     class _Bar:
         def __enter__(self) -> Any:
@@ -109,8 +118,19 @@ def _main(
                                           help="Show the version and exit.")] = False,
 ) -> None:
     _State.quiet = quiet
+    _State.json = False
 
 
+def _quiet(value: bool) -> bool:
+    if value:
+        _State.quiet = True
+    return value
+
+
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", callback=_quiet,
+                                     help="Print only errors and results.")]
+Report = Annotated[Path | None, typer.Option(
+    help="Folder for report pictures (PNG; needs mapcli[plot]).")]
 # Options shared by the commands that ingest logs.
 WrenchTopic = Annotated[str | None, typer.Option(help="Wrench topic (default: by type).")]
 PoseTopic = Annotated[str | None, typer.Option(help="Pose topic (default: by type).")]
@@ -145,7 +165,8 @@ def _settings(samples: int, time_base: str | None, wrench_topic: str | None,
 
 @app.command()
 def ingest(
-    logs: Annotated[list[Path], typer.Argument(help="MCAP files or rosbag2 directories.")],
+    logs: Annotated[list[Path], typer.Argument(metavar="LOG",
+                                               help="MCAP files or rosbag2 directories.")],
     out: Annotated[Path | None, typer.Option("--out", "-o",
                                              help="Output .npz (one log only).")] = None,
     out_dir: Annotated[Path, typer.Option(help="Folder for <log stem>.npz files.")] = Path("."),
@@ -158,9 +179,11 @@ def ingest(
     align_to: Annotated[Path | None, typer.Option(
         help="Reference run .npz: DTW-align onto its time steps.")] = None,
     recover: Recover = False,
+    quiet: Quiet = False,
 ) -> None:
     """Turn logs into normalized, goal-relative runs (.npz).
 
+    \b
     Example: mapcli ingest sample_logs/screwing/dataset1/rep_01.mcap -o rep_01.npz
     """
     try:
@@ -173,8 +196,12 @@ def ingest(
         goal_pose = parse_goal(goal) if goal is not None else None
         reference = load_run(align_to) if align_to is not None else None
         # Ingest everything first: a failure writes nothing.
-        runs = [ingest_log(log, settings, goal=goal_pose, recover=recover, align_to=reference)
-                for log in logs]
+        runs = []
+        with _progress(len(logs), "ingest") as advance:
+            for log in logs:
+                runs.append(ingest_log(log, settings, goal=goal_pose, recover=recover,
+                                       align_to=reference))
+                advance()
         for log, run in zip(logs, runs, strict=True):
             target = out if out is not None else out_dir / f"{log.stem}.npz"
             save_run(run, target)
@@ -188,15 +215,22 @@ def ingest(
 
 @app.command()
 def info(
-    target: Annotated[Path, typer.Argument(help="An MCAP log, a rosbag2 directory or a model "
+    target: Annotated[Path, typer.Argument(metavar="TARGET",
+                                           help="An MCAP log, a rosbag2 directory or a model "
                                                 "directory.")],
     wrench_topic: WrenchTopic = None,
     pose_topic: PoseTopic = None,
     goal_topic: GoalTopic = None,
+    quiet: Quiet = False,
 ) -> None:
-    """Describe a log (channels, rates, what ingest would use) or a model directory.
+    """Describe a log or a model directory.
 
-    Example: mapcli info sample_logs/square_snap_fit/dataset1/demo.mcap
+    A log: its channels, rates and what ingest would use. A model directory: its demos,
+    ingest settings, classifier (feature kind, training runs per class, leave-one-out
+    accuracy), creation time and the mapcli version that made it.
+
+    \b
+    Example: mapcli info sample_logs/screwing/dataset1/demo.mcap
     """
     from mapcli import render
 
@@ -204,7 +238,7 @@ def info(
         if target.is_dir() and (target / "manifest.json").exists():
             from mapcli.model_store import read_model
 
-            render.model_info(_console(), read_model(target))
+            render.model_info(_console(), read_model(target), __version__)
             return
         from mapcli.logs import inspect_log
 
@@ -217,7 +251,8 @@ def info(
 
 @app.command("fit-demo")
 def fit_demo(
-    demo: Annotated[Path, typer.Argument(help="The demonstration: .mcap, rosbag2 dir or .npz.")],
+    demo: Annotated[Path, typer.Argument(metavar="DEMO",
+                                         help="The demonstration: .mcap, rosbag2 dir or .npz.")],
     model_dir: ModelDir = None,
     name: Annotated[str, typer.Option(help="Demo name in the model.")] = "default",
     samples: Samples = 100,
@@ -227,10 +262,12 @@ def fit_demo(
     goal: GoalOpt = None,
     time_base: TimeBase = None,
     jobs: Jobs = None,
+    quiet: Quiet = False,
 ) -> None:
     """Fit the demonstration's six wrench GPs into the model directory.
 
-    Example: mapcli fit-demo sample_logs/square_snap_fit/dataset1/demo.mcap -m station-model
+    \b
+    Example: mapcli fit-demo sample_logs/screwing/dataset1/demo.mcap -m station-model
     """
     try:
         from mapcli.model_store import resolve_model_dir
@@ -255,7 +292,7 @@ def fit_demo(
 
 @app.command()
 def train(
-    labels: Annotated[Path | None, typer.Argument(
+    labels: Annotated[Path | None, typer.Argument(metavar="LABELS",
         help="CSV with columns log,label[,demo]; paths relative to it.")] = None,
     success: Annotated[list[Path] | None, typer.Option(help="A successful run's log.")] = None,
     failure: Annotated[list[Path] | None, typer.Option(help="A failed run's log.")] = None,
@@ -266,12 +303,23 @@ def train(
         help="Feature kind: paper, bhattacharyya or predictive.")] = None,
     jobs: Jobs = None,
     recover: Recover = False,
+    report: Report = None,
+    quiet: Quiet = False,
 ) -> None:
     """Train the pass/fail classifier on labelled reproductions.
 
-    Example: mapcli train sample_logs/square_snap_fit/dataset1/labels.csv -m station-model
+    With --report DIR, also writes DIR/train.png: the training features per axis by
+    class, every run's leave-one-out p(success) and the leave-one-out confusion matrix.
+
+    \b
+    Example: mapcli train sample_logs/screwing/dataset1/labels.csv -m station-model
     """
     try:
+        if report is not None:
+            from mapcli.report import prepare_report_dir, require_matplotlib
+
+            require_matplotlib()
+            prepare_report_dir(report)
         from mapcli.features import DEFAULT_FEATURE_KIND
         from mapcli.labels import FAILURE, SUCCESS, LabelledLog, read_labels
         from mapcli.model_store import resolve_model_dir
@@ -295,11 +343,21 @@ def train(
     from mapcli import render
 
     render.train_summary(_console(), summary)
+    if report is not None:
+        try:
+            from mapcli.report import draw_training, training_set
+
+            picture = draw_training(summary, training_set(summary.model_dir),
+                                    report / "train.png")
+        except MapcliError as error:
+            _fail(error)
+        _info(f"report: {picture}")
 
 
 @app.command()
 def assess(
-    logs: Annotated[list[Path], typer.Argument(help="Logs (.mcap / rosbag2 dir) or runs (.npz).")],
+    logs: Annotated[list[Path], typer.Argument(
+        metavar="LOG", help="Logs (.mcap / rosbag2 dir) or runs (.npz).")],
     model_dir: ModelDir = None,
     demo: Annotated[str | None, typer.Option(
         help="Demo to compare against (default: the one trained against).")] = None,
@@ -308,10 +366,18 @@ def assess(
     json_lines: Annotated[bool, typer.Option("--json", help="JSON Lines on stdout.")] = False,
     jobs: Jobs = None,
     recover: Recover = False,
+    report: Report = None,
+    quiet: Quiet = False,
 ) -> None:
     """Assess runs: PASS/FAIL and p(success) per log. Exit 0 all pass, 1 any fail, 2 trouble.
 
-    Example: mapcli assess -m sample_logs/model --json run.mcap
+    With --report DIR, also writes DIR/<log stem>.png per log: the verdict, the run's six
+    wrench axes against the demo GP's mean and 2-sigma band, and each axis's feature
+    against the training runs of each class (a log that cannot be assessed gets an
+    ERROR picture). With --json, each line then carries "report": its path.
+
+    \b
+    Example: mapcli assess -m sample_logs/model --json --report reports run.mcap
     """
     _State.json = json_lines
     try:
@@ -320,36 +386,83 @@ def assess(
 
         if not 0.0 <= threshold <= 1.0:
             raise UsageError(f"--threshold {threshold}", hint="give a probability in [0, 1]")
+        pictures: list[Path] = []
+        if report is not None:
+            from mapcli import report as pictures_mod
+
+            pictures_mod.require_matplotlib()
+            names = pictures_mod.report_names(logs)
+            folder = pictures_mod.prepare_report_dir(report)
+            pictures = [folder / name for name in names]
         assessor = load_assessor(resolve_model_dir(model_dir), demo=demo)
+        drawer = _AssessPictures(assessor, threshold, recover) if report is not None else None
     except MapcliError as error:
         _fail(error)
     from mapcli import render
 
     results = []
+    trouble = False
     table = None if json_lines else render.AssessTable(_console())
     with _progress(len(logs), "assess") as advance:
-        for result in assess_logs(assessor, logs, threshold=threshold, jobs=jobs,
-                                  recover=recover):
+        for i, result in enumerate(assess_logs(assessor, logs, threshold=threshold, jobs=jobs,
+                                               recover=recover)):
             results.append(result)
             if isinstance(result, AssessFailure):
                 _stderr(f"Error: {result.error}")
+            record = result.to_json()
+            if drawer is not None:
+                try:
+                    record["report"] = str(drawer.draw(result, pictures[i]))
+                except MapcliError as error:
+                    _stderr(f"Error: {error}")
+                    record["report_error"] = str(error)
+                    trouble = True
             if json_lines:
-                sys.stdout.write(json.dumps(result.to_json()) + "\n")
+                sys.stdout.write(json.dumps(record) + "\n")
                 sys.stdout.flush()
             elif table is not None:
                 table.add(result)
             advance()
     if table is not None:
         table.print()
-    if any(isinstance(r, AssessFailure) for r in results):
+    if drawer is not None and not json_lines:
+        _info(f"report: {len(drawer.written)} picture(s) in {report}")
+    if trouble or any(isinstance(r, AssessFailure) for r in results):
         raise typer.Exit(EXIT_TROUBLE)
     if any(r.verdict == "fail" for r in results):  # type: ignore[union-attr]
         raise typer.Exit(EXIT_FAILED)
 
 
+class _AssessPictures:
+    """Draws one report picture per assessed log, sharing the model's parts across logs."""
+
+    def __init__(self, assessor: Any, threshold: float, recover: bool) -> None:
+        from mapcli.report import demo_band, training_set
+
+        self.assessor = assessor
+        self.threshold = threshold
+        self.recover = recover
+        self.band = demo_band(assessor.demo.run.t, assessor.demo.model)
+        self.training = training_set(assessor.model_dir)
+        self.written: list[Path] = []
+
+    def draw(self, result: Any, path: Path) -> Path:
+        from mapcli.report import assessment_view, draw_assessment, draw_error
+
+        if hasattr(result, "error"):
+            picture = draw_error(result.log, result.error, path)
+        else:
+            view = assessment_view(self.assessor, result, threshold=self.threshold,
+                                   recover=self.recover, training=self.training,
+                                   band=self.band)
+            picture = draw_assessment(view, path)
+        self.written.append(picture)
+        return picture
+
+
 @app.command()
 def evaluate(
-    datasets: Annotated[list[Path], typer.Argument(
+    datasets: Annotated[list[Path], typer.Argument(metavar="DATASET",
         help="Dataset folders, each with demo.mcap and labels.csv.")],
     protocol: Annotated[list[str] | None, typer.Option(
         help="states, demos or loo (repeatable; default all).")] = None,
@@ -364,9 +477,11 @@ def evaluate(
     cache: Annotated[Path | None, typer.Option(
         help="Folder caching per-run features across invocations.")] = None,
     jobs: Jobs = None,
+    quiet: Quiet = False,
 ) -> None:
     """Measure accuracy per dataset, protocol and feature kind, beside the seed's numbers.
 
+    \b
     Example: mapcli evaluate sample_logs/screwing/dataset* --baselines --cache .mapcli-cache
     """
     _State.json = json_lines
@@ -412,12 +527,15 @@ def evaluate(
 
 @app.command()
 def simulate(
-    out_dir: Annotated[Path, typer.Argument(help="Folder for the sample datasets.")],
+    out_dir: Annotated[Path, typer.Argument(metavar="OUT_DIR",
+                                            help="Folder for the sample datasets.")],
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
     task: Annotated[list[str] | None, typer.Option(help="Only these tasks.")] = None,
+    quiet: Quiet = False,
 ) -> None:
     """Write the synthetic sample datasets (seeded, deterministic ROS 2 MCAP logs).
 
+    \b
     Example: mapcli simulate sample_logs --seed 0
     """
     try:

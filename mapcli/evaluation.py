@@ -18,6 +18,7 @@ mapcli version) so that comparing kinds or protocols does not refit.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from collections.abc import Callable, Sequence
@@ -85,8 +86,20 @@ class FeaturizedDataset:
     labels: tuple[str, ...]
 
 
+@functools.lru_cache(maxsize=1)
+def _method_fingerprint() -> str:
+    """sha256 of the modules that compute features: a change to any of them refits."""
+    from mapcli import alignment, features, logs, messages, runs, wrench_models
+
+    digest = hashlib.sha256()
+    for module in (logs, messages, runs, alignment, wrench_models, features):
+        digest.update(Path(str(module.__file__)).read_bytes())
+    return digest.hexdigest()
+
+
 def _cache_key(log_sha: str, demo_sha: str, settings: IngestSettings) -> str:
-    text = json.dumps([log_sha, demo_sha, settings.__dict__, __version__], sort_keys=True)
+    text = json.dumps([log_sha, demo_sha, settings.__dict__, __version__, _method_fingerprint()],
+                      sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 

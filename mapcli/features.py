@@ -38,11 +38,14 @@ Three kinds, one value per wrench axis k (:data:`~mapcli.wrench_models.AXES`):
 
     The posterior covariances are near-singular: ``S1``'s eigenvalues are
     ``lam sigma2 / (lam + sigma2) < sigma2`` (demo noise) and many are tiny.
-    The jitter ``eps_k = max(1e-2 sigma2_k^demo, 1e-10 (theta0_k^demo +
-    theta0_k^rep))`` floors them at a hundredth of the demo's noise variance:
-    mean differences well below the sensor noise do not count, ``cond(S1') <=
-    101``, and the rounding error of ``K - V^T V`` (about ``1e-14 theta0``)
-    stays far below it. ``eps`` depends on the demo only (up to the floor),
+    The jitter ``eps_k = max(sigma2_k^demo, 1e-10 (theta0_k^demo +
+    theta0_k^rep))`` floors them at the demo's noise variance: mean
+    differences below the sensor noise do not count, ``cond(S1') <= 2``, and
+    the rounding error of ``K - V^T V`` (about ``1e-14 theta0``) stays far
+    below it. (A floor of a hundredth of the noise variance was measured too:
+    on the sample square snap-fit, screwing and round snap-fit datasets it gave
+    equal or lower leave-one-out accuracy, 0.70 / 0.80 / 0.80 against
+    0.75 / 0.88 / 0.80 for the full noise variance.) ``eps`` depends on the demo only (up to the floor),
     so all runs compared with one demo share it.
 
 All log-determinants come from Cholesky factors (:func:`log_det`), so nothing
@@ -71,9 +74,10 @@ from mapcli.wrench_models import (
 FEATURE_KINDS: tuple[str, ...] = ("paper", "bhattacharyya", "predictive")
 """Feature kinds :func:`similarity_features` computes."""
 
-DEFAULT_FEATURE_KIND = "paper"
+DEFAULT_FEATURE_KIND = "bhattacharyya"
+"""Chosen by measurement: best mean accuracy in docs/evaluation.md (paper: 59 %, this: 75 %)."""
 
-PREDICTIVE_JITTER = 1e-2
+PREDICTIVE_JITTER = 1.0
 """``eps_k`` of the predictive feature, as a fraction of the demo's noise variance."""
 
 _PREDICTIVE_FLOOR = 1e-10  # eps_k >= this times theta0^demo + theta0^rep

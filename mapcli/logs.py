@@ -21,6 +21,7 @@ Time base: header stamps when both the wrench and the pose stream have them
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import os
 import struct
@@ -32,11 +33,14 @@ from pathlib import Path
 from typing import IO, Any, TypeVar
 
 import numpy as np
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
-from mcap.records import Channel, DataEnd, Header, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Chunk, ChunkIndex, DataEnd, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
 
 from mapcli.errors import LogError, StreamError, TruncatedLogError, UsageError
+from mapcli.fixed_cdr import accelerate
 from mapcli.messages import (
     NO_SHAPE,
     DecoderUnavailable,
@@ -58,6 +62,8 @@ GOAL_WORDS = ("goal", "target")
 TIME_BASES = ("header", "log")
 MIN_RECOVERED = 2  # messages per stream a recovered log must keep
 QUATERNION_EPS = 1e-9
+MAX_ABS_VALUE = 1e9  # |N|, |N·m|, |m| or quaternion component: beyond it a value is corrupt
+_INT64_MAX = (1 << 63) - 1
 _LISTED = 12  # channels named in one error message
 
 T = TypeVar("T")
@@ -273,6 +279,7 @@ class _Catalogue:
     metadata: list[Metadata] = field(default_factory=list)
     samples: dict[int, bytes] = field(default_factory=dict)  # first message of JSON channels
     indexed: bool = False  # messages can be read by topic through the summary
+    chunk_indexes: list[ChunkIndex] = field(default_factory=list)
     damage: str | None = None
     notes: list[str] = field(default_factory=list)
 
@@ -355,7 +362,8 @@ def _from_summary(f: IO[bytes], size: int, notes: list[str]) -> _Catalogue | Non
         counts={cid: stats.channel_message_counts.get(cid, 0) for cid in summary.channels},
         start_ns=stats.message_start_time if stats.message_count else None,
         end_ns=stats.message_end_time if stats.message_count else None,
-        message_count=stats.message_count, metadata=metadata, indexed=True)
+        message_count=stats.message_count, metadata=metadata, indexed=True,
+        chunk_indexes=list(summary.chunk_indexes))
     if any(ch.schema_id and ch.schema_id not in cat.schemas for ch in cat.channels.values()):
         return None
     wanted = {cid: ch.topic for cid, ch in cat.channels.items()
@@ -363,9 +371,8 @@ def _from_summary(f: IO[bytes], size: int, notes: list[str]) -> _Catalogue | Non
               and shape_from_schema("json", cat.schema(ch)) is None}
     if wanted:
         try:
-            for _, channel, message in _guarded(reader.iter_messages(
-                    topics=sorted(set(wanted.values())), log_time_order=False)):
-                cat.samples.setdefault(channel.id, message.data)
+            for message in _guarded(_indexed_messages(f, size, cat, set(wanted))):
+                cat.samples.setdefault(message.channel_id, message.data)
                 if wanted.keys() <= cat.samples.keys():
                     break
         except _Damage:
@@ -373,13 +380,45 @@ def _from_summary(f: IO[bytes], size: int, notes: list[str]) -> _Catalogue | Non
     return cat
 
 
+def _indexed_messages(f: IO[bytes], size: int, cat: _Catalogue,
+                      wanted: set[int]) -> Iterator[Message]:
+    """The messages of ``wanted`` channels, chunk by chunk in file order, through the index.
+
+    Holds one chunk at a time. (mcap's ``SeekingReader.iter_messages`` in file
+    order queues every message of every chunk before it yields the first, so
+    its memory grows with the log.) Raises on any damage; wrap in :func:`_guarded`.
+    """
+    for index in sorted(cat.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        ids = index.message_index_offsets
+        if ids and wanted.isdisjoint(ids):
+            continue  # the chunk's message indexes name none of our channels
+        start, length = index.chunk_start_offset, index.chunk_length
+        if not (len(MCAP_MAGIC) <= start and 9 < length and start + length <= size):
+            raise ValueError(f"chunk index points outside the file ({start}+{length})")
+        f.seek(start)
+        raw = f.read(length)
+        if raw[0] != Opcode.CHUNK or struct.unpack_from("<Q", raw, 1)[0] != length - 9:
+            raise ValueError(f"chunk index points at no chunk (byte {start})")
+        chunk = Chunk.read(ReadDataStream(io.BytesIO(memoryview(raw)[9:])))
+        for record in breakup_chunk(chunk, validate_crc=True):
+            if isinstance(record, Message) and record.channel_id in wanted:
+                yield record
+
+
 def _scan(f: IO[bytes], size: int, plans: dict[int, _Plan] | None = None) -> _Catalogue:
     """Reads the data section front to back, stopping at the first damage; feeds ``plans``."""
     cat = _Catalogue()
     f.seek(0)
     reader = StreamReader(f, validate_crcs=True, record_size_limit=size)
+    ended = False  # past the DataEnd record: only summary records may follow
     try:
         for record in _guarded(reader.records):
+            if ended:
+                if isinstance(record, Message):  # data spliced into the summary section
+                    cat.damage = (f"corrupt at byte {min(f.tell(), size)} of {size} (a message "
+                                  "follows the data end record)")
+                    break
+                continue
             if isinstance(record, Message):
                 cat.message_count += 1
                 cid = record.channel_id
@@ -404,8 +443,10 @@ def _scan(f: IO[bytes], size: int, plans: dict[int, _Plan] | None = None) -> _Ca
             elif isinstance(record, Header):
                 cat.profile, cat.library = record.profile, record.library
             elif isinstance(record, DataEnd):
-                break  # the summary section only repeats and indexes the data section
+                ended = True  # the summary only repeats and indexes the data section
     except _Damage as damage:
+        if ended:  # a damaged summary section; the data section is whole
+            return cat
         where = min(f.tell(), size)
         kind = "truncated" if where >= size else "corrupt"
         cat.damage = f"{kind} at byte {where} of {size} ({_describe(damage.__cause__)})"
@@ -600,6 +641,10 @@ class _Plan:
                            f"({type(exc).__name__}: {exc})", path=self.path,
                            hint="the log is corrupt or its schema does not match the data"
                            ) from exc
+        if not 0 <= message.log_time <= _INT64_MAX:  # MCAP times are u64, ours int64 ns
+            raise LogError(f"message {self.seen} on {self.topic} has log time "
+                           f"{message.log_time} ns, past the year 2262", path=self.path,
+                           hint="the log is corrupt; copy or record it again")
         for sink, get, stamp in self.feeds:
             try:
                 values = get(decoded)
@@ -610,7 +655,18 @@ class _Plan:
                                   f"fields ({type(exc).__name__}: {exc})", path=self.path,
                                   hint=f"pass --{sink.role}-topic to use another topic"
                                   ) from exc
-            sink.values.extend(values)
+            if not -_INT64_MAX <= t_stamp <= _INT64_MAX:
+                raise StreamError(f"message {self.seen} on {self.topic} has a header stamp "
+                                  f"of {t_stamp} ns, outside the int64 range", path=self.path,
+                                  hint="the log is corrupt; pass --time-base log to use the "
+                                  "log time")
+            try:
+                sink.values.extend(values)
+            except (TypeError, OverflowError) as exc:  # e.g. a JSON string or huge integer
+                raise StreamError(f"message {self.seen} on {self.topic} holds a {sink.role} "
+                                  f"field that is not a float ({type(exc).__name__}: {exc})",
+                                  path=self.path, hint="repair the log or record it again"
+                                  ) from exc
             sink.t_log.append(message.log_time)
             sink.t_stamp.append(t_stamp)
 
@@ -645,6 +701,8 @@ def _make_plans(cat: _Catalogue, shapes: dict[int, Shape], path: Path,
             stamp = stamp_getter(shape, channel.message_encoding)
             sinks[role].has_stamp &= stamp is not None
             plan.feeds.append((sinks[role], get, stamp))
+        plan.decode, plan.feeds = accelerate(schema, channel.message_encoding, plan.decode,
+                                             plan.feeds)  # same floats, no message objects
         plans[cid] = plan
     return plans, sinks
 
@@ -655,23 +713,24 @@ def _read_messages(f: IO[bytes], size: int, cat: _Catalogue,
     """Reads the planned channels by index when possible, else by a scan."""
     if cat.indexed:
         plans, sinks = build()
-        topics = sorted({plan.topic for plan in plans.values()})
         try:
-            f.seek(0)
-            reader = SeekingReader(f, validate_crcs=True, record_size_limit=size)
-            for _, channel, message in _guarded(reader.iter_messages(
-                    topics=topics, log_time_order=False)):
-                plan = plans.get(channel.id)
-                if plan is not None:
-                    plan.take(message)
-            return sinks, cat
+            for message in _guarded(_indexed_messages(f, size, cat, set(plans))):
+                plans[message.channel_id].take(message)
+            counted = sum(cat.counts.values()) == cat.message_count > 0
+            if not counted or all(plan.seen == cat.counts.get(cid, 0)
+                                  for cid, plan in plans.items()):
+                return sinks, cat
         except _Damage:
-            pass
+            pass  # an index that points at damaged bytes: scan instead
     plans, sinks = build()
     scanned = _scan(f, size, plans)
     scanned.notes[:0] = cat.notes
     if cat.indexed and scanned.damage is None:
-        scanned.notes.append("the log's index is damaged; read by scanning")
+        if scanned.message_count < cat.message_count:
+            scanned.damage = (f"the data section holds {scanned.message_count} of the "
+                              f"{cat.message_count} messages its summary lists")
+        else:
+            scanned.notes.append("the log's index is damaged; read by scanning")
     return sinks, scanned
 
 
@@ -691,6 +750,12 @@ def _check(values: np.ndarray, role: str, topic: str, path: Path) -> None:
                           f"{int(np.argmax(bad)) + 1}", path=path,
                           hint="repair the log or record it again; mapcli does not drop "
                           "samples silently")
+    huge = (np.abs(values) > MAX_ABS_VALUE).any(axis=1)
+    if huge.any():  # physically impossible; their squares would overflow the GP fits
+        raise StreamError(f"{int(huge.sum())} of {n} messages on {role} topic {topic} hold "
+                          f"implausible values (magnitude above {MAX_ABS_VALUE:g}), the first "
+                          f"is message {int(np.argmax(huge)) + 1}", path=path,
+                          hint="the log is corrupt; repair it or record it again")
     if role != "wrench":
         zero = np.linalg.norm(values[:, 3:7], axis=1) < QUATERNION_EPS
         if zero.any():
@@ -701,9 +766,9 @@ def _check(values: np.ndarray, role: str, topic: str, path: Path) -> None:
 
 
 def _arrays(sink: _Sink, base: str) -> tuple[np.ndarray, np.ndarray]:
-    n = len(sink.t_log)
-    values = np.frombuffer(sink.values, dtype=np.float64).reshape(n, sink.width).copy()
-    t = np.frombuffer(sink.t_stamp if base == "header" else sink.t_log, dtype=np.int64).copy()
+    n = len(sink.t_log)  # views of the sink's buffers, not copies: a long log is read once
+    values = np.frombuffer(sink.values, dtype=np.float64).reshape(n, sink.width)
+    t = np.frombuffer(sink.t_stamp if base == "header" else sink.t_log, dtype=np.int64)
     return t, values
 
 
@@ -714,16 +779,41 @@ def _stream(sink: _Sink, base: str, path: Path, warnings: list[str]) -> Stream:
         raise StreamError(f"{sink.role} topic {sink.info.topic} has no messages", path=path,
                           hint=f"pass --{sink.role}-topic to use another topic")
     _check(values, sink.role, sink.info.topic, path)
-    order = np.lexsort((*values[:, ::-1].T, t))  # by time, then values: duplicates adjacent
-    t, values = t[order], values[order]
+    if n > 1 and t.min() == t.max():
+        raise StreamError(f"all {n} messages on {sink.role} topic {sink.info.topic} have the "
+                          f"same {'header stamp' if base == 'header' else 'log time'}",
+                          path=path, hint="the recorder or sensor clock was stuck; "
+                          + ("pass --time-base log" if base == "header" else "record it again"))
+    back = np.diff(t) < 0
+    if back.any():  # sorted below; say so, since a clock that jumps back is suspicious
+        warnings.append(f"{int(back.sum())} of {n} messages on {sink.info.topic} are earlier "
+                        f"than the message before them (by up to "
+                        f"{-int(np.diff(t).min()) / 1e6:g} ms, {base} time); sorted by time")
+    if back.any():  # by time, then values: duplicates adjacent
+        order = np.lexsort((*values[:, ::-1].T, t))
+        t, values = t[order], values[order]
+    else:  # already in time order (the usual case): only ties need the value order
+        tied = np.flatnonzero(np.diff(t) == 0)
+        if len(tied):
+            order = np.lexsort((*values[:, ::-1].T, t))
+            t, values = t[order], values[order]
     keep = np.ones(n, dtype=bool)
     keep[1:] = (t[1:] != t[:-1]) | (values[1:] != values[:-1]).any(axis=1)
     if not keep.all():
         warnings.append(f"dropped {n - int(keep.sum())} exact duplicate messages on "
                         f"{sink.info.topic}")
+    t, values = t[keep], values[keep]  # copies, detached from the sink
+    shared = int(np.count_nonzero(np.diff(t) == 0))
+    if shared:
+        warnings.append(f"{shared} messages on {sink.info.topic} share their {base} time "
+                        "with another message of different values; both are kept")
     return Stream(topic=sink.info.topic, schema_name=sink.info.schema_name,
-                  message_encoding=sink.info.message_encoding, t_ns=t[keep],
-                  values=values[keep], time_base=base, raw_count=n)
+                  message_encoding=sink.info.message_encoding, t_ns=t,
+                  values=values, time_base=base, raw_count=n)
+
+
+CLOCK_DISAGREEMENT_S = 0.1
+"""Header clocks of the pose and wrench streams further apart than this are not used."""
 
 
 def _time_base(sinks: dict[str, _Sink], requested: str | None, path: Path,
@@ -744,11 +834,28 @@ def _time_base(sinks: dict[str, _Sink], requested: str | None, path: Path,
             warnings.append(f"{reason}; using log time for both streams")
         return base
     for sink in pair:
-        zeros = int(np.count_nonzero(np.frombuffer(sink.t_stamp, dtype=np.int64) == 0))
+        stamps = np.frombuffer(sink.t_stamp, dtype=np.int64)
+        zeros = int(np.count_nonzero(stamps == 0))
         if zeros:
             warnings.append(f"{zeros} header stamps on {sink.info.topic} are zero; "
                             "using log time for both streams")
             return "log"
+        if len(stamps) > 1 and stamps.min() == stamps.max():
+            warnings.append(f"all {len(stamps)} header stamps on {sink.info.topic} are equal; "
+                            "using log time for both streams")
+            return "log"
+    # Two header clocks that disagree (e.g. an F/T box stamping with its own clock)
+    # would shift the wrench against the pose: compare each stream's receive delay.
+    delays = [float(np.median(np.frombuffer(sink.t_log, dtype=np.int64)
+                              - np.frombuffer(sink.t_stamp, dtype=np.int64))) * 1e-9
+              for sink in pair]
+    gap = abs(delays[0] - delays[1])
+    if gap > CLOCK_DISAGREEMENT_S:
+        warnings.append(
+            f"the header clocks of {pair[0].info.topic} and {pair[1].info.topic} disagree by "
+            f"{gap:.3f} s (median receive time minus stamp); using log time for both streams "
+            "(pass --time-base header to force the header stamps)")
+        return "log"
     return "header"
 
 
@@ -758,7 +865,7 @@ def _goal_from_topic(sink: _Sink, base: str, path: Path) -> np.ndarray | None:
         return None
     _check(values, "goal", sink.info.topic, path)
     last = np.lexsort((np.arange(len(t)), t))[-1]  # latest; the later in the file on a tie
-    return values[last]
+    return values[last].copy()
 
 
 def _goal_from_metadata(cat: _Catalogue, path: Path) -> np.ndarray | None:

@@ -27,6 +27,7 @@ import ctypes.util
 import datetime as _dt
 import errno
 import fcntl
+import glob
 import hashlib
 import io
 import json
@@ -125,13 +126,16 @@ def resolve_model_dir(path: str | os.PathLike[str] | None) -> Path:
 # --- reading ------------------------------------------------------------------
 
 
-def read_model(path: str | os.PathLike[str], *, attempts: int = 5) -> ModelSnapshot:
+def read_model(path: str | os.PathLike[str], *, attempts: int = 20) -> ModelSnapshot:
     """Read and verify a whole model directory.
 
+    A read that fails because a writer swapped the directory while we read it
+    (the directory we opened is no longer the one at ``path``) is retried, up
+    to ``attempts`` times; any other failure is reported at once.
+
     Raises:
-        ModelError: missing, empty, unknown format version, a file missing or
-            altered (hash mismatch). Retried a few times first, in case a writer
-            was swapping the directory while we read.
+        ModelError: missing, empty, unreadable, unknown format version, a file
+            missing or altered (hash mismatch).
     """
     directory = Path(path)
     error: ModelError | None = None
@@ -142,7 +146,7 @@ def read_model(path: str | os.PathLike[str], *, attempts: int = 5) -> ModelSnaps
             error = exc
             if not getattr(exc, "transient", False):
                 raise
-            time.sleep(0.05 * (attempt + 1))
+            time.sleep(min(0.01 * (attempt + 1), 0.1))
     assert error is not None
     raise error
 
@@ -152,48 +156,78 @@ def _transient(exc: ModelError) -> ModelError:
     return exc
 
 
+def _swapped(directory: Path, dir_fd: int) -> bool:
+    """Whether ``directory`` is no longer the directory open as ``dir_fd`` (a writer swapped it)."""
+    try:
+        now = os.stat(directory)
+    except OSError:
+        return True
+    opened = os.fstat(dir_fd)
+    return (now.st_dev, now.st_ino) != (opened.st_dev, opened.st_ino)
+
+
+def _mid_swap(directory: Path) -> bool:
+    """A two-rename swap (no renameat2) is between its renames: the old model is aside."""
+    return any(directory.parent.glob(glob.escape(f"{_TMP_PREFIX}{directory.name}-old-") + "*"))
+
+
 def _read_once(directory: Path) -> ModelSnapshot:
     if not directory.exists():
-        raise ModelError("no model directory", path=directory,
-                         hint="create one with `mapcli fit-demo` and `mapcli train`, "
-                              "or pass -m/--model-dir (or set MAPCLI_MODEL_DIR)")
+        error = ModelError("no model directory", path=directory,
+                           hint="create one with `mapcli fit-demo` and `mapcli train`, "
+                                "or pass -m/--model-dir (or set MAPCLI_MODEL_DIR)")
+        raise _transient(error) if _mid_swap(directory) else error
     if not directory.is_dir():
         raise ModelError("not a directory", path=directory, hint="pass a model directory with -m")
     try:
         dir_fd = os.open(directory, os.O_RDONLY | os.O_DIRECTORY)
     except FileNotFoundError:
         raise _transient(ModelError("no model directory", path=directory)) from None
+    except OSError as exc:
+        raise ModelError(f"cannot open the model directory ({exc.strerror})", path=directory,
+                         hint="check its permissions") from None
     try:
         try:
-            manifest_bytes = _read_at(dir_fd, MANIFEST)
-        except FileNotFoundError:
-            raise _transient(ModelError(
-                "no manifest.json: not a mapcli model directory (or an empty one)",
-                path=directory, hint="create it with `mapcli fit-demo`")) from None
-        manifest = _parse_manifest(manifest_bytes, directory)
-        files: dict[str, bytes] = {}
-        for rel, digest in manifest["files"].items():
             try:
-                data = _read_at(dir_fd, rel)
+                manifest_bytes = _read_at(dir_fd, MANIFEST, directory)
             except FileNotFoundError:
-                raise _transient(ModelError(f"model file {rel} is missing", path=directory,
-                                            hint="re-create the model with `mapcli fit-demo` "
-                                                 "and `mapcli train`")) from None
-            if sha256_bytes(data) != digest:
-                raise _transient(ModelError(
-                    f"model file {rel} does not match its hash in manifest.json "
-                    "(damaged or edited)", path=directory,
-                    hint="re-create the model with `mapcli fit-demo` and `mapcli train`"))
-            files[rel] = data
-        return ModelSnapshot(directory, manifest, files)
+                raise ModelError(
+                    "no manifest.json: not a mapcli model directory (or an empty one)",
+                    path=directory, hint="create it with `mapcli fit-demo`") from None
+            manifest = _parse_manifest(manifest_bytes, directory)
+            files: dict[str, bytes] = {}
+            for rel, digest in manifest["files"].items():
+                try:
+                    data = _read_at(dir_fd, rel, directory)
+                except FileNotFoundError:
+                    raise ModelError(f"model file {rel} is missing", path=directory,
+                                     hint="re-create the model with `mapcli fit-demo` "
+                                          "and `mapcli train`") from None
+                if sha256_bytes(data) != digest:
+                    raise ModelError(
+                        f"model file {rel} does not match its hash in manifest.json "
+                        "(damaged or edited)", path=directory,
+                        hint="re-create the model with `mapcli fit-demo` and `mapcli train`")
+                files[rel] = data
+            return ModelSnapshot(directory, manifest, files)
+        except ModelError as exc:
+            # Read what a writer swapped away mid-read (and is deleting): try again.
+            raise _transient(exc) if _swapped(directory, dir_fd) else exc
     finally:
         os.close(dir_fd)
 
 
-def _read_at(dir_fd: int, rel: str) -> bytes:
-    fd = os.open(rel, os.O_RDONLY, dir_fd=dir_fd)
-    with os.fdopen(fd, "rb") as handle:
-        return handle.read()
+def _read_at(dir_fd: int, rel: str, directory: Path) -> bytes:
+    try:
+        fd = os.open(rel, os.O_RDONLY, dir_fd=dir_fd)
+        with os.fdopen(fd, "rb") as handle:
+            return handle.read()
+    except FileNotFoundError:
+        raise
+    except OSError as exc:  # a directory where a file should be, no permission...
+        raise ModelError(f"cannot read model file {rel} ({exc.strerror})", path=directory,
+                         hint="check its permissions, or re-create the model with "
+                              "`mapcli fit-demo` and `mapcli train`") from None
 
 
 def _parse_manifest(data: bytes, directory: Path) -> dict[str, Any]:
@@ -216,6 +250,12 @@ def _parse_manifest(data: bytes, directory: Path) -> dict[str, Any]:
             hint="upgrade mapcli" if newer else "re-create the model with this mapcli "
                                                 "(`mapcli fit-demo`, `mapcli train`)",
         )
+    if not isinstance(manifest.get("demos", {}), dict) or not all(
+            isinstance(entry, dict) for entry in manifest.get("demos", {}).values()) or not (
+            manifest.get("classifier") is None or isinstance(manifest["classifier"], dict)):
+        raise ModelError("manifest.json has malformed demos or classifier entries",
+                         path=directory, hint="re-create the model with `mapcli fit-demo` "
+                                              "and `mapcli train`")
     files = manifest.get("files")
     if not isinstance(files, dict) or not all(
         isinstance(k, str) and isinstance(v, str) and _safe_rel(k) for k, v in files.items()
@@ -252,7 +292,11 @@ def writer_lock(directory: Path) -> Iterator[None]:
 
 
 def _remove_leftovers(directory: Path) -> None:
-    prefix = f"{_TMP_PREFIX}{directory.name}-"
+    """Remove what a killed writer left; put back a model it had set aside mid-swap."""
+    prefix = glob.escape(f"{_TMP_PREFIX}{directory.name}-")
+    aside = sorted(directory.parent.glob(f"{prefix}old-*"))
+    if aside and not directory.exists():
+        os.rename(aside[0], directory)  # killed between the two renames of the fallback
     for entry in directory.parent.glob(f"{prefix}*"):
         shutil.rmtree(entry, ignore_errors=True)
 
@@ -267,6 +311,9 @@ def write_model(directory: Path, manifest: Mapping[str, Any], files: Mapping[str
     manifest_bytes = (json.dumps(full_manifest, indent=2, sort_keys=True) + "\n").encode()
     staging = Path(tempfile.mkdtemp(prefix=f"{_TMP_PREFIX}{directory.name}-",
                                     dir=directory.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(staging, 0o777 & ~umask)  # mkdtemp makes 0700; a model dir is an ordinary dir
     try:
         for rel, data in files.items():
             _write_file(staging / rel, data)

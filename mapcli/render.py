@@ -77,27 +77,59 @@ class AssessTable:
                 self.console.print(f"[yellow]warning[/]: {r.log}: {warning}")
 
 
-def model_info(console: Any, snapshot: Any) -> None:
+def _settings_text(ingest: Any) -> str:
+    """``samples 100, time base auto, topics by type`` from an ingest settings dict."""
+    ingest = ingest or {}
+    topics = [f"{role} {ingest[f'{role}_topic']}" for role in ("wrench", "pose", "goal")
+              if ingest.get(f"{role}_topic")]
+    return (f"samples {ingest.get('samples', '-')}, time base "
+            f"{ingest.get('time_base') or 'auto (header where present)'}, topics "
+            f"{', '.join(topics) if topics else 'by type'}")
+
+
+def model_info(console: Any, snapshot: Any, this_version: str = "") -> None:
+    """What a model directory holds, from its manifest alone (nothing is unpickled)."""
     m = snapshot.manifest
+    made_by = m.get("mapcli_version")
+    note = f" (this is mapcli {this_version})" if this_version and this_version != made_by else ""
     console.print(f"[bold]mapcli model[/bold] {snapshot.path}")
-    console.print(f"format version {m['format_version']}, made by mapcli {m['mapcli_version']}, "
-                  f"created {m.get('created')}, updated {m.get('updated')}")
-    table = _table("demo", "steps", "source", "goal from", "fitted")
-    for name, demo in sorted(m.get("demos", {}).items()):
-        table.add_row(name, str(demo.get("n_steps")), str(demo.get("source", {}).get("path")),
-                      str(demo.get("goal_source")), str(demo.get("fitted")))
-    console.print(table)
-    ingest = m.get("ingest") or {}
-    console.print("ingest settings: " + ", ".join(f"{k}={v}" for k, v in sorted(ingest.items())))
+    console.print(f"  made by      mapcli {made_by}{note}, model format {m['format_version']}")
+    console.print(f"  created      {m.get('created')}")
+    console.print(f"  updated      {m.get('updated')}")
+    demos = m.get("demos", {})
+    files = m.get("files", {})
     c = snapshot.classifier
+    trained_against = dict(c.get("trained_against", {})) if c else {}
+    if not demos:
+        console.print("[bold]demos[/bold]: none yet (run `mapcli fit-demo`)")
+    for name, demo in sorted(demos.items()):
+        source = demo.get("source", {})
+        scaling = demo.get("scaling") or {}
+        if name not in trained_against:
+            state = "not trained against"
+        elif trained_against[name] == files.get(demo.get("wrench_model")):
+            state = "trained against it"
+        else:
+            state = "[bold red]STALE: re-fitted after training; run `mapcli train`[/]"
+        console.print(f"[bold]demo {name}[/bold]")
+        console.print(f"  source       {source.get('path')} (sha256 "
+                      f"{str(source.get('sha256'))[:12]}…)")
+        console.print(f"  steps        {demo.get('n_steps')}, goal from {demo.get('goal_source')}")
+        console.print(f"  input scales t / {scaling.get('t_scale', float('nan')):.4g} s, "
+                      f"x / {scaling.get('x_scale', float('nan')):.4g} m")
+        console.print(f"  ingest       {_settings_text(demo.get('ingest'))}")
+        console.print(f"  fitted       {demo.get('fitted')}")
+        console.print(f"  classifier   {state}")
     if not c:
-        console.print("classifier: none yet (run `mapcli train`)")
+        console.print("[bold]classifier[/bold]: none yet (run `mapcli train`)")
         return
-    console.print(
-        f"classifier: features {c['feature_kind']}, default demo {c['default_demo']}, "
-        f"{c['n_success']} successes + {c['n_failure']} failures, leave-one-out accuracy "
-        f"{c.get('loo_accuracy', float('nan')):.1%}, trained {c['trained']}")
-    console.print("trained against: " + ", ".join(sorted(c.get("trained_against", {}))))
+    console.print("[bold]classifier[/bold]")
+    console.print(f"  features {c['feature_kind']}, default demo {c['default_demo']}")
+    console.print(f"  training {c['n_success'] + c['n_failure']} runs: {c['n_success']} "
+                  f"successes + {c['n_failure']} failures")
+    console.print(f"  accuracy {c.get('loo_accuracy', float('nan')):.1%} leave-one-out")
+    console.print(f"  trained  {c['trained']} against "
+                  f"{', '.join(sorted(trained_against)) or '-'}")
 
 
 def _eval_rows(report: Any, protocol: str, methods: list[str]) -> list[list[str]]:
@@ -134,7 +166,31 @@ def evaluation_markdown(report: Any, methods: list[str], command: str) -> str:
               "demos": "Generalization to demonstrations (seed Table II, row 2): trained on "
                        "the dataset named, assessed on the task's other datasets",
               "loo": "Leave-one-out over one dataset (seed Table III)"}
-    out = []
+    out = [
+        "# Evaluation",
+        "",
+        "**The sample logs are synthetic.** They come from mapcli's seeded generator "
+        "(`mapcli simulate sample_logs --seed 0`, see [sample_logs.md](sample_logs.md)), "
+        "which follows the seed paper's five setups and failure modes but is not the "
+        "seed's data: the numbers below say how mapcli behaves on these simulations, "
+        "not how it will do on a real station. The seed's columns are the paper's "
+        "published accuracies on its own KUKA iiwa recordings.",
+        "",
+        "Methods: `paper`, `bhattacharyya` and `predictive` are mapcli's three feature "
+        "kinds with the seed's Gaussian Naive Bayes (see [method.md](method.md)); "
+        "`envelope` (a per-step min/max band of the successful training runs' wrench "
+        "with a margin fitted on training data) and `dtw_1nn` (DTW nearest neighbour on "
+        "the wrench) are what a QA engineer would try first (`mapcli/baselines.py`). "
+        "All methods see the same DTW-aligned runs and the same splits.",
+        "",
+        f"Default feature kind, chosen by this table (best mean accuracy over every "
+        f"protocol and dataset, ties to `paper`): **`{report.best_kind()}`**.",
+        "",
+        "Regenerate this page: `mapcli evaluate sample_logs/*/dataset* --baselines "
+        "--markdown > docs/evaluation.md` (about 2 minutes on 2 cores; add "
+        "`--cache DIR` to reuse GP fits between runs).",
+        "",
+    ]
     for protocol in ("states", "demos", "loo"):
         rows = _eval_rows(report, protocol, methods)
         if not rows:
@@ -159,9 +215,24 @@ def evaluation_markdown(report: Any, methods: list[str], command: str) -> str:
             cells.append(f"[{c[0, 0]} {c[0, 1]}; {c[1, 0]} {c[1, 1]}]" if c is not None else "-")
         out.append(f"| {task} | {dataset} | " + " | ".join(cells) + " |")
     out.append("")
+    out.append("### Where mapcli stands (computed from the tables above)\n")
+    best = report.best_kind()
+    for protocol in ("states", "demos", "loo"):
+        if not _eval_rows(report, protocol, methods):
+            continue
+        seed_values = [v for task in report.seed.values() for v in task.get(protocol, [])]
+        parts = [f"`{m}` {_mean(report, protocol, m):.1%}" for m in methods]
+        seed_text = (f"; the seed's published mean over the datasets it reports {sum(seed_values) / len(seed_values):.1%} "
+                     "(its own data)" if seed_values else "")
+        ahead = [m for m in methods if m != best and _mean(report, protocol, m)
+                 > _mean(report, protocol, best)]
+        verdict = (f"`{best}` is behind {', '.join(f'`{m}`' for m in ahead)}" if ahead
+                   else f"`{best}` is ahead of every other method")
+        out.append(f"- {protocol}: {', '.join(parts)}{seed_text}. {verdict}.")
+    out.append("")
     out.append("Mean accuracy over every protocol and dataset: " + ", ".join(
         f"{m} {report.mean_accuracy(m):.1%}" for m in methods) + ".")
-    out.append(f"\nProduced by: `{command}`")
+    out.append(f"\nThis run: `{command}`")
     return "\n".join(out) + "\n"
 
 

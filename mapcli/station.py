@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -135,12 +136,12 @@ def load_demo(snapshot: ModelSnapshot, name: str) -> Demo:
         run = run_from_bytes(snapshot.files[run_rel], snapshot.path / run_rel)
         payload = load_joblib(snapshot.files[model_rel])
         model = _wrench_model_from_payload(payload, run)
+        settings = IngestSettings.from_dict(snapshot.demos[name].get("ingest") or {})
     except MapcliError:
         raise
     except Exception as exc:  # a hash-valid but unloadable file: written by another tool
         raise ModelError(f"demo {name!r} cannot be loaded ({type(exc).__name__})",
                          path=snapshot.path, hint="re-fit it with `mapcli fit-demo`") from None
-    settings = IngestSettings.from_dict(snapshot.demos[name].get("ingest", {}))
     return Demo(name, run, model, settings, sha256_bytes(snapshot.files[model_rel]))
 
 
@@ -158,18 +159,22 @@ def fit_demo(model_dir: str | Path, source: str | Path, *, name: str = "default"
     """Fit (or re-fit) a demonstration's six wrench GPs into the model directory.
 
     A classifier trained before is kept; if it was trained against *this* demo, it
-    becomes stale and ``assess`` refuses until ``train`` runs again.
+    becomes stale and ``assess`` refuses until ``train`` runs again. The demo is
+    read and fitted before the writers' lock is taken, so a bad demo log writes
+    nothing (not even the lock file) and the lock is held only to swap the model.
     """
     _check_name(name)
     started = time.perf_counter()
     directory = Path(model_dir)
-    with writer_lock(directory):
-        existing = _read_existing(directory)
-        run = load_run(source) if str(source).endswith(".npz") else ingest(source, settings,
-                                                                           goal=goal)
-        scaling = InputScaling.from_demo(run.t, run.position)
+    _read_existing(directory)  # a damaged model directory fails before the fit
+    run = load_run(source) if str(source).endswith(".npz") else ingest(source, settings,
+                                                                       goal=goal)
+    scaling = InputScaling.from_demo(run.t, run.position)
+    with _naming(source):
         model = fit_wrench_model(run.t, run.position, run.orientation, run.wrench, scaling,
                                  jobs=jobs)
+    with writer_lock(directory):
+        existing = _read_existing(directory)  # again: another writer may have swapped it
         files = dict(existing.files) if existing else {}
         manifest = dict(existing.manifest) if existing else new_manifest()
         run_rel, model_rel = demo_files(name)
@@ -229,6 +234,17 @@ def run_features(demo: Demo, run: Run, kind: str, *, jobs: int | None = None) ->
     return similarity_features(demo.model, model, kind)
 
 
+@contextmanager
+def _naming(path: str | Path | None) -> Iterator[None]:
+    """Lets an error raised without a file (e.g. a FitError) name ``path``."""
+    try:
+        yield
+    except MapcliError as exc:
+        if exc.path is None and path is not None:
+            exc.path = str(path)
+        raise
+
+
 def _check_kind(kind: str) -> None:
     if kind not in FEATURE_KINDS:
         raise UsageError(f"unknown feature kind {kind!r}",
@@ -252,6 +268,14 @@ class TrainSummary:
     loo_confusion: np.ndarray       # (2, 2) rows actual success/failure, cols predicted
     feature_means: dict[str, np.ndarray]  # label -> (6,)
     elapsed_s: float
+
+
+def _display_path(path: Path) -> str:
+    """``path`` relative to the working directory when below it (keeps models reproducible)."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
 
 
 def leave_one_out(features: np.ndarray, labels: Sequence[str]) -> np.ndarray:
@@ -288,7 +312,9 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
     classes = {example.label for example in examples}
     if len(classes) < 2:
         present = next(iter(classes), "none")
+        sources = {example.source for example in examples}
         raise LabelsError(f"all {len(examples)} training runs are labelled {present!r}",
+                          path=sources.pop() if len(sources) == 1 else None,
                           hint="label at least one success and one failure run to train")
     started = time.perf_counter()
     directory = Path(model_dir)
@@ -301,9 +327,10 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
             name = example.demo or demo
             if name not in demos:
                 demos[name] = load_demo(snapshot, name)
-            run = prepare_run(example.path, demos[name], recover=recover)
-            rows.append(run_features(demos[name], run, kind, jobs=jobs))
-            logs.append({"path": str(example.path), "label": example.label, "demo": name,
+            with _naming(example.path):
+                run = prepare_run(example.path, demos[name], recover=recover)
+                rows.append(run_features(demos[name], run, kind, jobs=jobs))
+            logs.append({"path": _display_path(example.path), "label": example.label, "demo": name,
                          "sha256": run.meta.get("source", {}).get("sha256")})
             if progress is not None:
                 progress(example)
@@ -404,8 +431,9 @@ class Assessor:
     def assess(self, path: str | Path, *, threshold: float = 0.5, jobs: int | None = None,
                recover: bool = False) -> Assessment:
         started = time.perf_counter()
-        run = prepare_run(path, self.demo, recover=recover)
-        features = run_features(self.demo, run, self.feature_kind, jobs=jobs)
+        with _naming(path):
+            run = prepare_run(path, self.demo, recover=recover)
+            features = run_features(self.demo, run, self.feature_kind, jobs=jobs)
         p = float(self.classifier.p_success(features[None, :])[0])
         warnings = list(run.warnings)
         if run.meta.get("recovered"):
@@ -429,23 +457,34 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
     if not entry:
         raise ModelError("model has no classifier yet", path=snapshot.path,
                          hint="run `mapcli train` first")
-    name = demo or entry.get("default_demo", "default")
+    name = demo or str(entry.get("default_demo", "default"))
     loaded = load_demo(snapshot, name)
-    trained = entry.get("trained_against", {})
+    trained = entry.get("trained_against") or {}
+    retrain = "retrain: run `mapcli train` again"
+    if not isinstance(trained, dict):
+        raise ModelError("manifest.json has a malformed classifier entry", path=snapshot.path,
+                         hint=retrain)
     if name in trained and trained[name] != loaded.fingerprint:
         raise ModelError(f"demo {name!r} was re-fitted after the classifier was trained",
-                         path=snapshot.path, hint="retrain: run `mapcli train` again")
+                         path=snapshot.path, hint=retrain)
     try:
         payload = load_joblib(snapshot.files[CLASSIFIER_FILE])
         classifier = NaiveBayes.from_dict(payload["naive_bayes"])
         kind = str(payload["feature_kind"])
     except Exception as exc:
         raise ModelError(f"classifier cannot be loaded ({type(exc).__name__})",
-                         path=snapshot.path, hint="retrain: run `mapcli train` again") from None
-    if kind != entry.get("feature_kind") or kind not in FEATURE_KINDS:
-        raise ModelError(f"classifier feature kind {kind!r} does not match the manifest's "
-                         f"{entry.get('feature_kind')!r}", path=snapshot.path,
-                         hint="retrain: run `mapcli train` again")
+                         path=snapshot.path, hint=retrain) from None
+    if kind not in FEATURE_KINDS:
+        raise ModelError(f"the classifier was trained on features of unknown kind {kind!r} "
+                         f"(this mapcli computes {', '.join(FEATURE_KINDS)})",
+                         path=snapshot.path, hint=retrain)
+    if kind != entry.get("feature_kind"):
+        raise ModelError(f"the classifier was trained on {kind!r} features but the manifest "
+                         f"says {entry.get('feature_kind')!r}", path=snapshot.path, hint=retrain)
+    if classifier.theta.shape[1] != len(AXES):
+        raise ModelError(f"the classifier was trained on {classifier.theta.shape[1]} features "
+                         f"per run, this mapcli computes {len(AXES)}", path=snapshot.path,
+                         hint=retrain)
     return Assessor(Path(model_dir), loaded, classifier, kind)
 
 

@@ -91,13 +91,14 @@ import math
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from typing import TypeVar
 
 import numpy as np
 from scipy.linalg import lapack
 from scipy.optimize import minimize
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from mapcli.errors import FitError
 
@@ -121,6 +122,8 @@ _THETA1_PER_DECADE = 2
 _RATIO_PER_DECADE = 4
 _MAX_ITER = 500
 _PARALLEL_MIN_STEPS = 80  # below, starting threads costs more than they save (measured)
+
+_BLAS: ThreadpoolController | None = None  # see single_threaded_blas
 
 _T = TypeVar("_T")
 _R = TypeVar("_R")
@@ -369,6 +372,9 @@ class _Objective:
         n = int(d2.shape[0])
         self.n = n
         self.half_d2 = np.asfortranarray(-0.5 * d2)
+        # fl(min(half_d2) * theta1) is the smallest product (rounding is monotone), so when
+        # it is >= -80 the clip is a no-op and is skipped.
+        self.half_d2_min = float(self.half_d2.min())
         self.d2 = np.asfortranarray(d2)
         self.w = np.ascontiguousarray(w, dtype=float)
         self.kf = np.empty((n, n), order="F")
@@ -381,7 +387,8 @@ class _Objective:
         n, w, kf, kd, k = self.n, self.w, self.kf, self.kd, self.k
         diag = slice(None, None, n + 1)
         np.multiply(self.half_d2, theta1, out=kf)
-        np.maximum(kf, _MIN_EXPONENT, out=kf)
+        if self.half_d2_min * theta1 < _MIN_EXPONENT:
+            np.maximum(kf, _MIN_EXPONENT, out=kf)
         np.exp(kf, out=kf)
         kf *= theta0                                       # noise-free K_f (eq. 3)
         np.copyto(k, kf)
@@ -509,11 +516,12 @@ def _screen(spectra: Sequence[_Spectrum], column: int, bounds: np.ndarray,
     z2 = np.stack([s.projections[:, column] for s in spectra])[:, None, :] ** 2
     n = lam.shape[2]
     shifted = lam + ratios[:, None]                                         # (G, R, N)
-    q = (z2 / shifted).sum(axis=2)                                          # (G, R)
+    work = np.divide(z2, shifted)  # (G, R, N) arrays are ~1 MB: reuse them in place
+    q = work.sum(axis=2)                                                    # (G, R)
     log_theta0 = np.clip(np.log(q / n), bounds[0, 0], bounds[0, 1])
     log_sigma2 = np.log(ratios) + log_theta0
-    table = -0.5 * (n * log_theta0 + np.log(shifted).sum(axis=2) + q * np.exp(-log_theta0)
-                    + n * _LOG_2PI)
+    log_dets = np.log(shifted, out=work).sum(axis=2)
+    table = -0.5 * (n * log_theta0 + log_dets + q * np.exp(-log_theta0) + n * _LOG_2PI)
     clipped = (log_sigma2 < bounds[2, 0]) | (log_sigma2 > bounds[2, 1])
     if np.any(clipped):
         g, r = np.nonzero(clipped)
@@ -604,8 +612,13 @@ def _fit_from_spectra(d2: np.ndarray, theta1_bounds: tuple[float, float],
     table, params = _screen(spectra, column, bounds, ratios)
     objective = _Objective(d2, w)
 
+    # Eq. 4 and the jitter at each point L-BFGS-B evaluated, so the optimum's need
+    # not be computed again (its result.x is the last point it evaluated).
+    seen: dict[bytes, tuple[float, float]] = {}
+
     def negative(log_params: np.ndarray) -> tuple[float, np.ndarray]:
         value, grad = objective(log_params)
+        seen[log_params.tobytes()] = (value, objective.last_jitter)
         return -value, -grad
 
     best: tuple[float, np.ndarray] | None = None
@@ -617,10 +630,13 @@ def _fit_from_spectra(d2: np.ndarray, theta1_bounds: tuple[float, float],
             best = (float(result.fun), np.asarray(result.x, dtype=float))
     if best is None:
         raise FitError(f"wrench axis {axis}: the likelihood could not be optimised")
-    value, _ = objective(best[1])  # also records the jitter at the optimum
+    cached = seen.get(best[1].tobytes())
+    if cached is None:
+        value, _ = objective(best[1])  # also records the jitter at the optimum
+        cached = (value, objective.last_jitter)
     theta0, theta1, sigma2 = (math.exp(float(v)) for v in best[1])
     return AxisGP(axis=axis, theta0=theta0, theta1=theta1, sigma2=sigma2,
-                  log_likelihood=value, jitter=objective.last_jitter)
+                  log_likelihood=cached[0], jitter=cached[1])
 
 
 def fit_axis(inputs: np.ndarray, w: np.ndarray, axis: str, *,
@@ -694,14 +710,19 @@ def fit_wrench_model(t: np.ndarray, position: np.ndarray, orientation: np.ndarra
     return WrenchModel(scaling=scaling, inputs=inputs, wrench=wrench, axes=tuple(axes))
 
 
-def single_threaded_blas() -> threadpool_limits:
+def single_threaded_blas() -> AbstractContextManager[object]:
     """Context manager holding BLAS/LAPACK to one thread.
 
     For matrices of a few hundred rows, OpenBLAS's own threads are slower here
     (a 150 x 150 Cholesky took 175 us on two threads, 75 us on one) and their
-    reduction order could change the last bits of a result.
+    reduction order could change the last bits of a result. The libraries are
+    looked up once (a fresh ``threadpool_limits`` scans every loaded library,
+    0.4 ms a call); numpy's and scipy's BLAS are loaded by this module's imports.
     """
-    return threadpool_limits(limits=1, user_api="blas")
+    global _BLAS
+    if _BLAS is None:
+        _BLAS = ThreadpoolController()
+    return _BLAS.limit(limits=1, user_api="blas")
 
 
 def _check_restarts(restarts: int) -> None:

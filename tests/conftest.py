@@ -78,5 +78,5 @@ def toy_model(tmp_path_factory: pytest.TempPathFactory, toy_dataset: Path) -> Pa
     model = tmp_path_factory.mktemp("models") / "model"
     settings = IngestSettings(samples=40)
     fit_demo(model, toy_dataset / "demo.mcap", settings=settings, jobs=1)
-    train(model, read_labels(toy_dataset / "labels.csv"), kind="bhattacharyya", jobs=1)
+    train(model, read_labels(toy_dataset / "labels.csv"), kind="predictive", jobs=1)
     return model

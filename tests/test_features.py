@@ -53,7 +53,8 @@ def model(n: int = 30, seed: int = 0, *, params: tuple[float, float, float] = (1
 
 def test_kinds() -> None:
     assert FEATURE_KINDS == ("paper", "bhattacharyya", "predictive")
-    assert DEFAULT_FEATURE_KIND == "paper"
+    # Chosen by measurement (docs/evaluation.md); test_regression pins that it beats paper.
+    assert DEFAULT_FEATURE_KIND in FEATURE_KINDS
 
 
 # -- log affinity and Hellinger distance ----------------------------------------------------

@@ -180,8 +180,8 @@ def test_no_contact_far_from_the_goal(task: str) -> None:
     for name in ["demo.mcap", *successes[:2]]:
         log = read(ds / name)
         dist = np.linalg.norm(goal_frame(log), axis=1)
-        t_pose = np.array([s for _, s, _ in log[POSE_TOPIC]]) + 0.3e9
-        t_w = np.array([s for _, s, _ in log[WRENCH_TOPIC]]) - 0.8e9
+        t_pose = np.array([s for _, s, _ in log[POSE_TOPIC]])  # one clock stamps both
+        t_w = np.array([s for _, s, _ in log[WRENCH_TOPIC]])
         w = np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z,
                        m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z]
                       for _, _, m in log[WRENCH_TOPIC]])

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from mapcli.errors import LogError, ModelError, UsageError
+from mapcli.features import DEFAULT_FEATURE_KIND
 from mapcli.labels import LabelledLog, read_labels
 from mapcli.model_store import read_model
 from mapcli.station import (
@@ -34,7 +35,7 @@ def test_assess_separates_toy_successes_from_failures(toy_model, toy_dataset):
     verdicts = ["pass" if r.label == "success" else "fail" for r in rows]
     assert [r.verdict for r in results] == verdicts
     assert all(0.0 <= r.p_success <= 1.0 for r in results)
-    assert results[0].feature_kind == "bhattacharyya"
+    assert results[0].feature_kind == "predictive"
     assert results[0].demo == "default"
 
 
@@ -42,7 +43,7 @@ def test_manifest_records_settings_demos_and_hashes(toy_model):
     snap = read_model(toy_model)
     m = snap.manifest
     assert m["demos"]["default"]["ingest"]["samples"] == 40
-    assert m["classifier"]["feature_kind"] == "bhattacharyya"
+    assert m["classifier"]["feature_kind"] == "predictive"
     assert m["classifier"]["n_success"] == 4 and m["classifier"]["n_failure"] == 4
     assert set(m["files"]) == {"classifier.joblib", "demos/default/run.npz",
                                "demos/default/wrench_model.joblib"}
@@ -71,7 +72,7 @@ def test_refitting_the_trained_demo_requires_retraining(model, toy_dataset):
     with pytest.raises(ModelError, match="retrain"):
         load_assessor(model)
     train(model, read_labels(toy_dataset / "labels.csv"), jobs=1)
-    assert load_assessor(model).feature_kind == "paper"  # the default kind
+    assert load_assessor(model).feature_kind == DEFAULT_FEATURE_KIND != "predictive"
 
 
 def test_a_second_demo_keeps_the_classifier(model, toy_dataset):
