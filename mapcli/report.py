@@ -1,0 +1,565 @@
+"""Report pictures (PNG) for people at a QA station: one per assessed log, one per training.
+
+An assessment report shows, for each of the six wrench axes, the run (DTW-aligned
+onto the demo's time steps) against the demonstration's GP: its posterior mean
+and a 2-sigma band (seed eqs. 1-4, noise included), so the eye finds where the
+part's forces left the demonstration's. Beside each axis, the run's similarity
+feature against the training features of each class (what the Naive Bayes of
+seed eqs. 7-8 weighs), and on top the verdict and p(success).
+
+A training report shows the training features per axis by class, the
+leave-one-out p(success) of every run and the leave-one-out confusion matrix.
+
+matplotlib is an optional extra (``pip install 'mapcli[plot]'``), imported only
+when a picture is drawn; :func:`require_matplotlib` says so in one line if it is
+missing. Pictures are drawn on a bare :class:`~matplotlib.figure.Figure` with the
+Agg renderer: no display, no pyplot state. The strip plots' horizontal jitter is
+seeded, so a rerun writes identical bytes.
+
+Nothing here prints; what the pictures need beyond an
+:class:`~mapcli.station.Assessment` is recomputed from public APIs
+(:func:`demo_band`, :func:`training_set`, :func:`assessment_view`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import textwrap
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mapcli.errors import MapcliError, ModelError, UsageError
+from mapcli.labels import FAILURE, SUCCESS
+from mapcli.wrench_models import AXES, WrenchModel, cholesky, kernel_matrix
+
+PLOT_HINT = "pip install 'mapcli[plot]'"
+UNITS = ("N", "N", "N", "N·m", "N·m", "N·m")
+AXIS_NAMES = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
+FEATURE_LABELS = {"paper": "Hellinger share m_k, eq. 6",
+                  "bhattacharyya": "−ln BC_k, eq. 5",
+                  "predictive": "posterior D_B"}
+
+# Colours (colour-blind safe pairs from Okabe-Ito, with shapes as a second cue).
+PASS_COLOUR, FAIL_COLOUR, ERROR_COLOUR = "#1b7837", "#c51b1b", "#b8860b"
+SUCCESS_COLOUR, FAILURE_COLOUR = "#009e73", "#d55e00"
+DEMO_COLOUR, RUN_COLOUR = "#0072b2", "#111111"
+FIGSIZE_IN, DPI = (16.0, 9.0), 120  # 1920 x 1080 px: a station screen
+_JITTER_SEED = 0
+
+
+class ReportError(MapcliError):
+    """A report picture that cannot be drawn or written."""
+
+
+def require_matplotlib() -> None:
+    """Raise :class:`UsageError` (exit 2) unless matplotlib can be imported."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise UsageError("--report needs matplotlib, which is not installed",
+                         hint=PLOT_HINT) from None
+
+
+# --- what the pictures show ---------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DemoBand:
+    """The demo GP's posterior at the demo's own inputs, per axis.
+
+    Attributes:
+        t_s: ndarray of shape (n_steps,), the demo's time steps, seconds.
+        wrench: ndarray of shape (n_steps, 6), the demo's measured wrench (N, N·m).
+        mean: ndarray of shape (n_steps, 6), the posterior mean of ``f_k``.
+        std: ndarray of shape (n_steps, 6), the predictive standard deviation
+            ``sqrt(var f_k + sigma2_k)``: where a repeat of the demo's
+            measurements would lie.
+    """
+
+    t_s: np.ndarray
+    wrench: np.ndarray
+    mean: np.ndarray
+    std: np.ndarray
+
+
+def demo_band(t_s: np.ndarray, model: WrenchModel) -> DemoBand:
+    """Posterior mean and predictive std of the six demo GPs at their own inputs.
+
+    For axis k with ``K = K_k`` (eq. 3, noise included) and ``K_f`` the noise-free
+    kernel: ``mean = K_f K^-1 w_k`` and ``var = diag(K_f - K_f K^-1 K_f) + sigma2_k``
+    (standard GP regression on the model of eqs. 1-3).
+
+    Args:
+        t_s: ndarray of shape (n_steps,), seconds.
+        model: the demo's fitted :class:`~mapcli.wrench_models.WrenchModel`.
+    """
+    from scipy.linalg import solve_triangular
+
+    n = model.n_steps
+    mean = np.empty((n, len(AXES)))
+    std = np.empty((n, len(AXES)))
+    for k, gp in enumerate(model.axes):
+        lower = cholesky(model.covariance(k))[0]
+        cross = kernel_matrix(model.inputs, model.inputs, gp.theta0, gp.theta1)   # (N, N)
+        v = solve_triangular(lower, cross, lower=True, check_finite=False)
+        beta = solve_triangular(lower, model.wrench[:, k], lower=True, check_finite=False)
+        mean[:, k] = v.T @ beta
+        latent = np.maximum(gp.theta0 - np.sum(v * v, axis=0), 0.0)
+        std[:, k] = np.sqrt(latent + gp.sigma2)
+    return DemoBand(np.asarray(t_s, dtype=float), np.asarray(model.wrench, dtype=float),
+                    mean, std)
+
+
+@dataclass(frozen=True)
+class TrainingSet:
+    """What the classifier was trained on (from ``classifier.joblib``).
+
+    Attributes:
+        features: ndarray of shape (n_runs, 6), in AXES order.
+        labels: ``"success"`` / ``"failure"`` per run.
+        logs: the training logs' paths, as given to ``train``.
+        loo_p_success: ndarray of shape (n_runs,), leave-one-out p(success).
+        feature_kind: the feature kind.
+    """
+
+    features: np.ndarray
+    labels: tuple[str, ...]
+    logs: tuple[str, ...]
+    loo_p_success: np.ndarray
+    feature_kind: str
+
+
+def training_set(model_dir: str | os.PathLike[str]) -> TrainingSet:
+    """Read the training features and labels stored with a model's classifier.
+
+    Raises:
+        ModelError: no classifier, or a payload without the training data.
+    """
+    from mapcli.model_store import CLASSIFIER_FILE, load_joblib, read_model
+
+    snapshot = read_model(model_dir)
+    if CLASSIFIER_FILE not in snapshot.files:
+        raise ModelError("model has no classifier yet", path=snapshot.path,
+                         hint="run `mapcli train` first")
+    try:
+        payload = load_joblib(snapshot.files[CLASSIFIER_FILE])
+        features = np.asarray(payload["features"], dtype=float)
+        labels = tuple(str(label) for label in payload["labels"])
+        logs = tuple(str(entry.get("path", "")) for entry in payload.get("logs", []))
+        loo = np.asarray(payload.get("loo_p_success", [np.nan] * len(labels)), dtype=float)
+        kind = str(payload["feature_kind"])
+    except Exception as exc:
+        raise ModelError(f"the classifier's training data cannot be read "
+                         f"({type(exc).__name__})", path=snapshot.path,
+                         hint="retrain: run `mapcli train` again") from None
+    if features.ndim != 2 or features.shape != (len(labels), len(AXES)):
+        raise ModelError(f"the classifier's training features have shape {features.shape} "
+                         f"for {len(labels)} labels", path=snapshot.path,
+                         hint="retrain: run `mapcli train` again")
+    if len(logs) != len(labels):
+        logs = tuple("" for _ in labels)
+    if loo.shape != (len(labels),):
+        loo = np.full(len(labels), np.nan)
+    return TrainingSet(features, labels, logs, loo, kind)
+
+
+@dataclass(frozen=True)
+class AssessView:
+    """Everything an assessment picture shows.
+
+    Attributes:
+        assessment: the :class:`~mapcli.station.Assessment`.
+        threshold: p(success) below which the part fails.
+        run_wrench: ndarray of shape (n_steps, 6), the run DTW-aligned onto the demo.
+        band: the demo GP's posterior (:class:`DemoBand`).
+        training: the classifier's training set (:class:`TrainingSet`).
+        votes: ndarray of shape (6,), per-axis ``ln N(m_k | success) - ln N(m_k | failure)``
+            (eq. 7): positive axes speak for success, negative ones for failure.
+        dtw_mean_cost_m: the DTW alignment's mean cost (metres of position mismatch).
+    """
+
+    assessment: Any
+    threshold: float
+    run_wrench: np.ndarray
+    band: DemoBand
+    training: TrainingSet
+    votes: np.ndarray
+    dtw_mean_cost_m: float | None
+
+
+def axis_votes(classifier: Any, features: Sequence[float]) -> np.ndarray:
+    """Per-axis log-likelihood ratio ``ln N(m_k|success) - ln N(m_k|failure)`` (eq. 7). (6,)"""
+    x = np.asarray(features, dtype=float)
+    s, f = classifier.classes.index(SUCCESS), classifier.classes.index(FAILURE)
+
+    def log_normal(row: int) -> np.ndarray:
+        var = classifier.var[row]
+        return np.asarray(-0.5 * np.log(2 * math.pi * var)
+                          - 0.5 * (x - classifier.theta[row]) ** 2 / var)
+
+    return log_normal(s) - log_normal(f)
+
+
+def assessment_view(assessor: Any, assessment: Any, *, threshold: float, recover: bool = False,
+                    training: TrainingSet | None = None, band: DemoBand | None = None
+                    ) -> AssessView:
+    """Recompute what a picture of ``assessment`` needs (the aligned run: ingest and DTW).
+
+    Args:
+        assessor: the :class:`~mapcli.station.Assessor` that made ``assessment``.
+        assessment: its :class:`~mapcli.station.Assessment`.
+        threshold: the verdict threshold used.
+        recover: as passed to the assessment.
+        training, band: reuse these across logs (they depend on the model only).
+    """
+    from mapcli.station import prepare_run
+
+    demo = assessor.demo
+    run = prepare_run(assessment.log, demo, recover=recover)
+    alignment = run.meta.get("alignment") or {}
+    cost = alignment.get("dtw_mean_cost_m")
+    return AssessView(
+        assessment=assessment, threshold=threshold, run_wrench=np.asarray(run.wrench),
+        band=band if band is not None else demo_band(demo.run.t, demo.model),
+        training=training if training is not None else training_set(assessor.model_dir),
+        votes=axis_votes(assessor.classifier, assessment.features),
+        dtw_mean_cost_m=float(cost) if cost is not None else None)
+
+
+def report_names(logs: Iterable[str | os.PathLike[str]]) -> list[str]:
+    """``<log stem>.png`` for each log.
+
+    Raises:
+        UsageError: two logs with the same stem (their pictures would overwrite each other).
+    """
+    names: dict[str, str] = {}
+    out = []
+    for log in logs:
+        path = Path(log)
+        name = f"{path.stem if path.suffix else path.name}.png"
+        if name in names:
+            raise UsageError(f"{names[name]} and {log} would both be reported as {name}",
+                             hint="assess them in separate calls with separate --report "
+                                  "folders")
+        names[name] = str(log)
+        out.append(name)
+    return out
+
+
+def prepare_report_dir(directory: str | os.PathLike[str]) -> Path:
+    """Create the report folder (and parents).
+
+    Raises:
+        UsageError: it exists and is not a folder, or cannot be created.
+    """
+    path = Path(directory)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create the report folder ({exc.strerror or exc})",
+                         path=path, hint="pass a writable folder to --report") from None
+    return path
+
+
+# --- drawing ------------------------------------------------------------------
+
+
+def _figure() -> Any:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=FIGSIZE_IN, dpi=DPI, facecolor="white")
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def _save(figure: Any, path: Path) -> Path:
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        figure.savefig(tmp, format="png", dpi=DPI, metadata={"Software": None})
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise ReportError(f"cannot write the report ({exc.strerror or exc})", path=path,
+                          hint="check that the --report folder is writable") from None
+    return path
+
+
+def _banner(figure: Any, rect: tuple[float, float, float, float], word: str, colour: str,
+            big: str, lines: Sequence[str], *, big_size: float = 38.0) -> None:
+    """A coloured verdict box, a big number beside it, and a few lines of context.
+
+    Context lines are cut to fit the screen (about 80 characters, the first 60).
+    """
+    from matplotlib.patches import FancyBboxPatch
+
+    ax = figure.add_axes(rect)
+    ax.set_axis_off()
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    ax.add_patch(FancyBboxPatch((0.005, 0.08), 0.17, 0.84,
+                                boxstyle="round,pad=0,rounding_size=0.04", facecolor=colour,
+                                edgecolor="none", transform=ax.transAxes))
+    ax.text(0.09, 0.5, word, color="white", fontsize=min(64.0, 240.0 / max(len(word), 1)),
+            fontweight="bold", ha="center", va="center", transform=ax.transAxes)
+    ax.text(0.19, 0.5, big, color=colour, fontsize=big_size, fontweight="bold", ha="left",
+            va="center", transform=ax.transAxes)
+    y = 0.95
+    for i, line in enumerate(lines):
+        line = _short(line, 56) if i == 0 else _cut(line, 84)
+        ax.text(0.535, y, line, fontsize=15 if i == 0 else 12, ha="left", va="top",
+                fontweight="bold" if i == 0 else "normal", transform=ax.transAxes,
+                color="#222222" if not line.startswith("warning") else ERROR_COLOUR)
+        y -= 0.19 if i == 0 else 0.155
+
+
+def _short(text: str, width: int) -> str:
+    """Keep the end of a path: ``…/dataset1/rep_01.mcap``."""
+    return text if len(text) <= width else "…" + text[-(width - 1):]
+
+
+def _cut(text: str, width: int) -> str:
+    return text if len(text) <= width else text[:width - 1] + "…"
+
+
+def _strip(ax: Any, values: np.ndarray, labels: Sequence[str], rng: np.random.Generator) -> None:
+    """Training values by class: a box and jittered dots at x = 0 (success), 1 (failure)."""
+    groups = [values[np.array(labels) == cls] for cls in (SUCCESS, FAILURE)]
+    colours = (SUCCESS_COLOUR, FAILURE_COLOUR)
+    markers = ("o", "s")
+    boxes = ax.boxplot([g for g in groups], positions=[0, 1], widths=0.55, showfliers=False,
+                       patch_artist=True, medianprops={"color": "#333333", "linewidth": 1.5},
+                       whiskerprops={"color": "#777777"}, capprops={"color": "#777777"})
+    for patch, colour in zip(boxes["boxes"], colours, strict=True):
+        patch.set_facecolor(colour)
+        patch.set_alpha(0.18)
+        patch.set_edgecolor(colour)
+    for x, group, colour, marker in zip((0, 1), groups, colours, markers, strict=True):
+        jitter = rng.uniform(-0.18, 0.18, len(group))
+        ax.scatter(x + jitter, group, s=26, color=colour, marker=marker, alpha=0.85,
+                   edgecolors="white", linewidths=0.5, zorder=3)
+    ax.set_xticks([0, 1], ["succ.", "fail."])
+    ax.set_xlim(-0.6, 1.6)
+
+
+def _no_labels() -> Any:
+    from matplotlib.ticker import NullFormatter
+
+    return NullFormatter()
+
+
+def _feature_scale(ax: Any, values: np.ndarray) -> None:
+    positive = values[np.isfinite(values) & (values > 0)]
+    if positive.size == values.size and positive.size and positive.max() / positive.min() > 300:
+        ax.set_yscale("log")
+
+
+OFF_BAND_MIN_SHARE = 0.05
+"""A step is off the band only if it is also this share of the demo's range off the mean."""
+
+
+def off_band(run: np.ndarray, band: DemoBand, k: int) -> np.ndarray:
+    """Steps where the run leaves the demo's band on axis k, shape (n_steps,) bool.
+
+    Outside ``mean +- 2 std`` and off the mean by more than 5 % of the demo's range
+    on that axis, so that sensor-noise-sized offsets in a tight band (no contact)
+    are not flagged.
+    """
+    span = float(np.ptp(band.wrench[:, k])) if band.wrench.size else 0.0
+    limit = np.maximum(2.0 * band.std[:, k], OFF_BAND_MIN_SHARE * span)
+    return np.asarray(np.abs(run[:, k] - band.mean[:, k]) > limit)
+
+
+def draw_assessment(view: AssessView, path: str | os.PathLike[str]) -> Path:
+    """Write the assessment picture of one log (PNG) and return its path."""
+    a = view.assessment
+    passed = a.verdict == "pass"
+    colour = PASS_COLOUR if passed else FAIL_COLOUR
+    figure = _figure()
+    dtw = (f", DTW mean mismatch {1000 * view.dtw_mean_cost_m:.1f} mm"
+           if view.dtw_mean_cost_m is not None else "")
+    feature = FEATURE_LABELS.get(a.feature_kind, a.feature_kind)
+    lines = [a.log,
+             f"p(success) {a.p_success:.3f}: {a.verdict.upper()} (threshold {view.threshold:g})"
+             f"{dtw}",
+             f"model {_short(a.model, 36)}, demo {a.demo}, trained on "
+             f"{view.training.labels.count(SUCCESS)} successes + "
+             f"{view.training.labels.count(FAILURE)} failures",
+             f"right of each axis: its {a.feature_kind} feature ({feature}) vs training runs;",
+             "above it, the class it favours: ln N(m|succ.) − ln N(m|fail.) (eq. 7)"]
+    lines += [f"warning: {w}" for w in a.warnings[:1]]  # all of them are in the table/JSON
+    _banner(figure, (0.01, 0.845, 0.98, 0.15), "PASS" if passed else "FAIL", colour,
+            f"p(success) {a.p_success:.2f}", lines)
+
+    outer = figure.add_gridspec(2, 3, left=0.055, right=0.985, bottom=0.09, top=0.79,
+                                wspace=0.2, hspace=0.34)
+    rng = np.random.default_rng(_JITTER_SEED)
+    band, run = view.band, view.run_wrench
+    training = view.training
+    handles: dict[str, Any] = {}
+    for k in range(len(AXES)):
+        row, col = divmod(k, 3)
+        cell = outer[row, col].subgridspec(1, 2, width_ratios=[4.0, 1.2], wspace=0.32)
+        ax = figure.add_subplot(cell[0])
+        lo = band.mean[:, k] - 2 * band.std[:, k]
+        hi = band.mean[:, k] + 2 * band.std[:, k]
+        handles["band"] = ax.fill_between(band.t_s, lo, hi, color=DEMO_COLOUR, alpha=0.2,
+                                          linewidth=0, label="demo GP mean ± 2σ")
+        handles["mean"], = ax.plot(band.t_s, band.mean[:, k], color=DEMO_COLOUR, linewidth=2,
+                                   label="demo GP mean ± 2σ")
+        handles["demo"], = ax.plot(band.t_s, band.wrench[:, k], color=DEMO_COLOUR,
+                                   linewidth=0, marker=".", markersize=3, alpha=0.5,
+                                   label="demo (measured)")
+        handles["run"], = ax.plot(band.t_s, run[:, k], color=RUN_COLOUR, linewidth=1.8,
+                                  label="this run (DTW-aligned)")
+        outside = off_band(run, band, k)
+        if outside.any():
+            handles["out"] = ax.scatter(band.t_s[outside], run[outside, k], s=14,
+                                        color=FAIL_COLOUR, zorder=4,
+                                        label="run off the band")
+        share = float(outside.mean())
+        ax.set_title(f"{AXIS_NAMES[k]} ({UNITS[k]})", fontsize=16, loc="left",
+                     fontweight="bold")
+        ax.set_title(f"off band {share:.0%}", fontsize=12, loc="right", color="#444444")
+        ax.set_ylabel(f"{'force' if k < 3 else 'torque'} ({UNITS[k]})", fontsize=12)
+        if row == 1:
+            ax.set_xlabel("time along the demonstration (s)", fontsize=12)
+        ax.tick_params(labelsize=11)
+        ax.grid(alpha=0.3)
+        ax.margins(x=0.01)
+
+        fx = figure.add_subplot(cell[1])
+        values = training.features[:, k]
+        _strip(fx, values, training.labels, rng)
+        run_value = float(a.features[k])
+        fx.axhline(run_value, color=RUN_COLOUR, linewidth=2.5, zorder=5)
+        handles["value"] = fx.scatter([0.5], [run_value], marker="D", s=70, color=RUN_COLOUR,
+                                      zorder=6, label="this run's feature")
+        _feature_scale(fx, np.append(values, run_value))
+        vote = float(view.votes[k])
+        side = "succ." if vote > 0 else "fail."
+        strength = (f"{vote:+.1f}" if abs(vote) < 10 else f"{vote:+.0f}" if abs(vote) < 100
+                    else ("+" if vote > 0 else "-") + "99+")
+        tone = SUCCESS_COLOUR if vote > 0 else FAILURE_COLOUR
+        if abs(vote) < 0.05:
+            side, strength, tone = "even", "0.0", "#444444"
+        fx.set_title(f"{side} {strength}".replace("-", "−"), fontsize=12, color=tone,
+                     fontweight="bold")
+        # Only where the run sits among the classes matters here; the values (often
+        # alike to five digits) are in the table and the JSON line.
+        fx.tick_params(labelsize=10, labelleft=False)
+        fx.yaxis.set_minor_formatter(_no_labels())
+        fx.grid(alpha=0.3, axis="y")
+    from matplotlib.lines import Line2D
+
+    legend = [(handles["demo"], "demo (measured)"),
+              ((handles["band"], handles["mean"]), "demo GP mean ± 2σ"),
+              (handles["run"], "this run (DTW-aligned)"),
+              (handles.get("out") or Line2D([], [], color=FAIL_COLOUR, marker="o",
+                                            linewidth=0), "run off the band"),
+              (Line2D([], [], color=SUCCESS_COLOUR, marker="o", linewidth=0, markersize=8),
+               "training successes"),
+              (Line2D([], [], color=FAILURE_COLOUR, marker="s", linewidth=0, markersize=8),
+               "training failures"),
+              (handles["value"], "this run's feature")]
+    figure.legend([h for h, _ in legend], [t for _, t in legend], loc="lower center",
+                  ncol=7, fontsize=12, frameon=False, bbox_to_anchor=(0.5, 0.0),
+                  handletextpad=0.4, columnspacing=1.3, markerscale=1.4)
+    return _save(figure, Path(path))
+
+
+def draw_error(log: str, error: str, path: str | os.PathLike[str]) -> Path:
+    """Write the picture of a log that could not be assessed (exit code 2)."""
+    figure = _figure()
+    _banner(figure, (0.01, 0.80, 0.98, 0.18), "ERROR", ERROR_COLOUR, "not assessed",
+            [_short(log, 70), "exit code 2: fix the cause, then assess the log again",
+             "no verdict: neither pass nor scrap the part on this run",
+             "what to do on exit code 2: docs/station.md"])
+    wrapped = "\n".join(textwrap.wrap(error, 64))
+    figure.text(0.04, 0.7, wrapped, fontsize=26, ha="left", va="top", color="#222222",
+                family="monospace", linespacing=1.5)
+    return _save(figure, Path(path))
+
+
+def draw_training(summary: Any, training: TrainingSet, path: str | os.PathLike[str]) -> Path:
+    """Write the training picture: features per axis by class, LOO p(success), confusion."""
+    figure = _figure()
+    acc = summary.loo_accuracy
+    colour = PASS_COLOUR if acc >= 0.9 else (ERROR_COLOUR if acc >= 0.75 else FAIL_COLOUR)
+    advice = ("good separation" if acc >= 0.9 else
+              "check the labels of the misclassified runs; add runs of both classes")
+    _banner(figure, (0.01, 0.845, 0.98, 0.15), f"{acc:.0%}", colour, "leave-one-out\naccuracy",
+            [f"trained on {summary.n_success} successes + {summary.n_failure} failures",
+             f"model {_short(str(summary.model_dir), 50)}, demo {summary.demo}",
+             f"features {summary.feature_kind}; training accuracy {summary.train_accuracy:.1%}",
+             "leave-one-out: each run scored by a classifier trained on all the others",
+             advice], big_size=30)
+    grid = figure.add_gridspec(2, 5, left=0.07, right=0.985, bottom=0.09, top=0.78,
+                               width_ratios=[1, 1, 1, 0.05, 1.7], wspace=0.4, hspace=0.4)
+    rng = np.random.default_rng(_JITTER_SEED)
+    for k in range(len(AXES)):
+        row, col = divmod(k, 3)
+        ax = figure.add_subplot(grid[row, col])
+        _strip(ax, training.features[:, k], training.labels, rng)
+        _feature_scale(ax, training.features[:, k])
+        ax.set_xticks([0, 1], ["success", "failure"])
+        ax.set_title(f"{AXIS_NAMES[k]} feature", fontsize=14, fontweight="bold")
+        ax.tick_params(labelsize=11)
+        ax.grid(alpha=0.3, axis="y")
+        if col == 0:
+            ax.set_ylabel(FEATURE_LABELS.get(training.feature_kind, training.feature_kind),
+                          fontsize=11)
+
+    inner = grid[:, 4].subgridspec(2, 1, hspace=0.45, height_ratios=[1, 1.1])
+    cm_ax = figure.add_subplot(inner[0])
+    c = np.asarray(summary.loo_confusion)
+    cm_ax.imshow(c, cmap="Blues", vmin=0, vmax=max(int(c.max()), 1) * 1.6)
+    for i in range(2):
+        for j in range(2):
+            right = i == j
+            cm_ax.text(j, i, str(int(c[i, j])), ha="center", va="center", fontsize=30,
+                       fontweight="bold", color=PASS_COLOUR if right else FAIL_COLOUR)
+    cm_ax.set_xticks([0, 1], ["success", "failure"], fontsize=12)
+    cm_ax.set_yticks([0, 1], ["success", "failure"], fontsize=12)
+    cm_ax.set_xlabel("predicted (leave-one-out)", fontsize=12)
+    cm_ax.set_ylabel("labelled", fontsize=12)
+    cm_ax.set_title("leave-one-out confusion", fontsize=14, fontweight="bold")
+
+    loo_ax = figure.add_subplot(inner[1])
+    labels = np.array(training.labels)
+    for x, cls, colour, marker in ((0, SUCCESS, SUCCESS_COLOUR, "o"),
+                                   (1, FAILURE, FAILURE_COLOUR, "s")):
+        p = training.loo_p_success[labels == cls]
+        wrong_side = (p >= 0.5) != (cls == SUCCESS)
+        loo_ax.scatter(p, x + rng.uniform(-0.2, 0.2, len(p)), s=50, color=colour,
+                       marker=marker, edgecolors=np.where(wrong_side, "#111111", "white"),
+                       linewidths=np.where(wrong_side, 1.5, 0.5), zorder=3)
+    loo_ax.axvline(0.5, color="#555555", linestyle="--", linewidth=1.5)
+    loo_ax.text(0.51, -0.45, "threshold 0.5", fontsize=10, color="#555555", ha="left")
+    wrong = [i for i, (p, cls) in enumerate(zip(training.loo_p_success, labels, strict=True))
+             if np.isfinite(p) and (p >= 0.5) != (cls == SUCCESS)]
+    listed = []
+    for cls in (SUCCESS, FAILURE):
+        names = [Path(training.logs[i]).stem if training.logs[i] else f"run {i + 1}"
+                 for i in wrong if labels[i] == cls]
+        if names:
+            text = ", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8
+                                           else "")
+            listed.append(f"labelled {cls}, misclassified: {text}")
+    loo_ax.text(0.01, 0.97, "\n".join(textwrap.fill(t, 62) for t in listed) or
+                "no run misclassified", transform=loo_ax.transAxes, fontsize=11, va="top",
+                ha="left", color="#222222", zorder=5,
+                bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.85, "pad": 2})
+    loo_ax.set_xlim(-0.05, 1.05)
+    loo_ax.set_ylim(-0.6, 2.3)
+    loo_ax.set_yticks([0, 1], ["success", "failure"], fontsize=12)
+    loo_ax.set_xlabel("leave-one-out p(success)", fontsize=12)
+    loo_ax.set_title("leave-one-out p(success) per run", fontsize=14,
+                     fontweight="bold")
+    loo_ax.grid(alpha=0.3, axis="x")
+    return _save(figure, Path(path))

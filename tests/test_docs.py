@@ -1,0 +1,92 @@
+"""Docs that cannot go stale: the CLI reference is the real --help, every command is in
+it with a one-line example, and the quickstart's and station page's commands print what
+the docs say they print."""
+
+from __future__ import annotations
+
+import difflib
+import re
+import shutil
+import struct
+from pathlib import Path
+
+import docs_tools
+import pytest
+
+REGENERATE_CLI = "python tests/docs_tools.py cli"
+REGENERATE_EXAMPLES = "python tests/docs_tools.py examples"
+
+
+def test_cli_reference_is_current():
+    documented = (docs_tools.DOCS / "cli.md").read_text()
+    generated = docs_tools.cli_reference()
+    diff = "\n".join(difflib.unified_diff(documented.splitlines(), generated.splitlines(),
+                                          "docs/cli.md", "--help", lineterm="", n=1))
+    assert documented == generated, f"docs/cli.md is stale; run `{REGENERATE_CLI}`\n{diff}"
+
+
+def test_every_command_is_documented_with_a_one_line_example():
+    reference = (docs_tools.DOCS / "cli.md").read_text()
+    names = docs_tools.command_names()
+    assert set(names) >= {"ingest", "info", "fit-demo", "train", "assess", "evaluate",
+                          "simulate"}
+    for name in names:
+        assert f"\n## mapcli {name}\n" in reference, f"mapcli {name} is not in docs/cli.md"
+        examples = [line.strip() for line in docs_tools.help_text(name).splitlines()
+                    if line.strip().startswith("Example:")]
+        assert len(examples) == 1 and examples[0].startswith(f"Example: mapcli {name} "), \
+            f"mapcli {name} --help needs one unwrapped `Example: mapcli {name} ...` line"
+
+
+def test_links_of_the_operator_docs_resolve():
+    root = docs_tools.ROOT
+    pages = [root / "README.md"] + [docs_tools.DOCS / name
+                                     for name in ("quickstart.md", "station.md", "cli.md")]
+    for page in pages:
+        for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", page.read_text()):
+            if "://" in target:
+                continue
+            if page.name == "README.md" and not target.endswith(
+                    ("quickstart.md", "station.md", "cli.md")):
+                continue  # the method and evaluation pages have their own owners
+            assert (page.parent / target).exists(), f"{page.name} links to missing {target}"
+
+
+def _png_size(path: Path) -> tuple[int, int]:
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", path
+    return struct.unpack(">II", data[16:24])
+
+
+@pytest.fixture(scope="module")
+def examples(tmp_path_factory):
+    pytest.importorskip("matplotlib")
+    if not (docs_tools.ROOT / "sample_logs" / "screwing" / "dataset1" / "labels.csv").exists():
+        pytest.skip("sample_logs/ not generated (mapcli simulate sample_logs --seed 0)")
+    folder = tmp_path_factory.mktemp("docs")
+    (folder / "sample_logs").symlink_to(docs_tools.ROOT / "sample_logs")
+    return folder, docs_tools.run_examples(folder)
+
+
+def test_documented_commands_print_what_the_docs_show(examples):
+    _, results = examples
+    assert any(block.doc.name == "quickstart.md" for block, _ in results)
+    assert any(block.doc.name == "station.md" for block, _ in results)
+    for block, output in results:
+        if block.output is None:
+            continue
+        want, got = docs_tools.normalize(block.output), docs_tools.normalize(output)
+        diff = "\n".join(difflib.unified_diff(want, got, "documented", "now", lineterm=""))
+        assert want == got, (f"{block.doc.name}: the output of\n{block.code}\nchanged; "
+                             f"check it, then run `{REGENERATE_EXAMPLES}`\n{diff}")
+
+
+def test_documented_pictures_come_from_the_documented_commands(examples):
+    folder, _ = examples
+    for source, target in docs_tools.PICTURES.items():
+        made, shipped = folder / source, docs_tools.DOCS / target
+        assert made.exists(), f"the documented commands no longer write {source}"
+        assert shipped.exists(), f"docs/{target} is missing; run `{REGENERATE_EXAMPLES}`"
+        assert _png_size(made) == _png_size(shipped) == (1920, 1080)
+        assert f"]({target})" in (docs_tools.DOCS / "quickstart.md").read_text()
+    shutil.rmtree(folder / "report", ignore_errors=True)

@@ -1,0 +1,181 @@
+"""Report pictures: written where asked, valid PNGs of a station screen's size, reproducible,
+and one clean line when matplotlib is missing."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+pytest.importorskip("matplotlib")
+
+from mapcli.cli import app  # noqa: E402
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+MISSING = "Error: --report needs matplotlib, which is not installed; pip install 'mapcli[plot]'"
+
+
+def mapcli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "mapcli", *map(str, args)],
+                          capture_output=True, text=True, cwd=cwd, timeout=120)
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    data = path.read_bytes()
+    assert data[:8] == PNG_SIGNATURE, f"{path} is not a PNG"
+    assert data[12:16] == b"IHDR"
+    width, height = struct.unpack(">II", data[16:24])
+    return width, height
+
+
+def assert_station_picture(path: Path) -> None:
+    assert path.is_file(), path
+    assert png_size(path) == (1920, 1080)
+    assert 30_000 < path.stat().st_size < 2_000_000
+
+
+@pytest.fixture(scope="module")
+def assessed(toy_model, toy_dataset, tmp_path_factory):
+    """One assess --report --json run over a pass, a fail and an unreadable log."""
+    out = tmp_path_factory.mktemp("report")
+    junk = out / "junk.mcap"
+    junk.write_bytes(b"\x00" * 64)
+    result = mapcli("assess", "-m", toy_model, "--json", "--report", out / "pictures",
+                    toy_dataset / "rep_01.mcap", toy_dataset / "rep_08.mcap", junk)
+    return result, out / "pictures"
+
+
+def test_assess_report_writes_one_picture_per_log(assessed):
+    result, pictures = assessed
+    assert result.returncode == 2, result.stderr  # the junk log is trouble
+    assert sorted(p.name for p in pictures.iterdir()) == ["junk.png", "rep_01.png",
+                                                          "rep_08.png"]
+    for picture in pictures.iterdir():
+        assert_station_picture(picture)
+    records = [json.loads(line) for line in result.stdout.splitlines()]
+    assert [r.get("verdict", "error") for r in records] == ["pass", "fail", "error"]
+    assert [Path(r["report"]).name for r in records] == ["rep_01.png", "rep_08.png",
+                                                         "junk.png"]
+    assert "Traceback" not in result.stderr
+
+
+def test_assess_report_is_byte_reproducible(assessed, toy_model, toy_dataset, tmp_path):
+    _, pictures = assessed
+    again = mapcli("assess", "-m", toy_model, "-q", "--report", tmp_path,
+                   toy_dataset / "rep_08.mcap")
+    assert again.returncode == 1, again.stderr
+    assert (tmp_path / "rep_08.png").read_bytes() == (pictures / "rep_08.png").read_bytes()
+
+
+def test_same_stem_twice_is_refused_before_any_work(toy_model, toy_dataset, tmp_path):
+    other = tmp_path / "other"
+    other.mkdir()
+    shutil.copy(toy_dataset / "rep_01.mcap", other / "rep_01.mcap")
+    result = mapcli("assess", "-m", toy_model, "--report", tmp_path / "pictures",
+                    toy_dataset / "rep_01.mcap", other / "rep_01.mcap")
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        f"Error: {toy_dataset / 'rep_01.mcap'} and {other / 'rep_01.mcap'} would both be "
+        "reported as rep_01.png; assess them in separate calls with separate --report folders"]
+    assert not (tmp_path / "pictures").exists()
+
+
+def test_train_report(toy_model, toy_dataset, tmp_path):
+    model = tmp_path / "model"
+    shutil.copytree(toy_model, model)
+    result = mapcli("train", toy_dataset / "labels.csv", "-m", model, "-j", "1",
+                    "--report", tmp_path / "pictures")
+    assert result.returncode == 0, result.stderr
+    assert_station_picture(tmp_path / "pictures" / "train.png")
+    assert f"report: {tmp_path / 'pictures' / 'train.png'}" in result.stderr
+
+
+@pytest.mark.parametrize("command", ["assess", "train"])
+def test_missing_matplotlib_is_one_clean_line(command, toy_model, toy_dataset, tmp_path,
+                                              monkeypatch):
+    for name in [m for m in sys.modules if m == "matplotlib" or m.startswith("matplotlib.")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib -> ImportError
+    model = tmp_path / "model"
+    shutil.copytree(toy_model, model)
+    before = (model / "manifest.json").read_bytes()
+    args = ([command, "-m", str(model), "--report", str(tmp_path / "pictures")]
+            + ([str(toy_dataset / "rep_01.mcap")] if command == "assess"
+               else [str(toy_dataset / "labels.csv")]))
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 2
+    assert result.stderr.strip().splitlines() == [MISSING]
+    assert result.stdout == ""
+    assert not (tmp_path / "pictures").exists()
+    assert (model / "manifest.json").read_bytes() == before  # train did nothing
+
+
+def test_matplotlib_is_imported_only_for_reports(toy_model, toy_dataset):
+    code = ("import sys\nfrom mapcli.cli import main\nsys.argv = ['mapcli', 'assess', '-m', "
+            f"{str(toy_model)!r}, {str(toy_dataset / 'rep_01.mcap')!r}]\n"
+            "try:\n    main()\nexcept SystemExit:\n    pass\n"
+            "print('matplotlib' in sys.modules, file=sys.stderr)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=120)
+    assert result.stderr.strip().splitlines()[-1] == "False", result.stderr
+
+
+# --- progress bars (on a terminal only) ---------------------------------------
+
+
+def _run_with_terminal_stderr(args, stdout_path: Path) -> tuple[int, str]:
+    """Run mapcli with stderr on a pseudo-terminal and stdout to a file."""
+    import os
+    import pty
+    import select
+
+    master, slave = pty.openpty()
+    with open(stdout_path, "wb") as out:
+        proc = subprocess.Popen([sys.executable, "-m", "mapcli", *map(str, args)],
+                                stdout=out, stderr=slave, stdin=subprocess.DEVNULL)
+    os.close(slave)
+    seen = b""
+    while True:
+        ready, _, _ = select.select([master], [], [], 0.1)
+        if ready:
+            try:
+                chunk = os.read(master, 65536)
+            except OSError:  # the child closed the terminal
+                break
+            if not chunk:
+                break
+            seen += chunk
+        elif proc.poll() is not None:
+            break
+    os.close(master)
+    return proc.wait(timeout=120), seen.decode("utf-8", "replace")
+
+
+def test_progress_bar_on_a_terminal_leaves_stdout_alone(toy_model, toy_dataset, tmp_path):
+    logs = [toy_dataset / "rep_01.mcap", toy_dataset / "rep_08.mcap"]
+    code, terminal = _run_with_terminal_stderr(["assess", "-m", toy_model, "--json", *logs],
+                                               tmp_path / "out.jsonl")
+    assert code == 1
+    assert "assess" in terminal and "2/2" in terminal  # the bar, on stderr
+    records = [json.loads(line) for line in (tmp_path / "out.jsonl").read_text().splitlines()]
+    assert [r["verdict"] for r in records] == ["pass", "fail"]  # stdout kept its lines
+    assert '"verdict"' not in terminal
+
+
+def test_no_progress_bar_off_a_terminal_or_when_quiet(toy_dataset, tmp_path):
+    logs = [toy_dataset / "rep_01.mcap", toy_dataset / "rep_02.mcap"]
+    plain = mapcli("ingest", "--out-dir", tmp_path, *logs)
+    assert plain.returncode == 0 and "\x1b[" not in plain.stderr
+    assert plain.stderr.count(" -> ") == 2
+    code, terminal = _run_with_terminal_stderr(["ingest", "-q", "--out-dir", tmp_path, *logs],
+                                               tmp_path / "out.txt")
+    assert code == 0 and terminal == ""
+    code, terminal = _run_with_terminal_stderr(["ingest", "--out-dir", tmp_path, *logs],
+                                               tmp_path / "out.txt")
+    assert code == 0 and "ingest" in terminal and "2/2" in terminal
