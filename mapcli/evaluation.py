@@ -133,7 +133,7 @@ def featurize(dataset: Dataset, *, settings: IngestSettings = IngestSettings(),
             if cache_file is not None:
                 cache_file.parent.mkdir(parents=True, exist_ok=True)
                 tmp = cache_file.with_suffix(".tmp.npz")
-                np.savez(tmp, **entry)
+                np.savez(tmp, allow_pickle=False, **entry)
                 tmp.replace(cache_file)
         for kind in FEATURE_KINDS:
             rows[kind].append(entry[kind])

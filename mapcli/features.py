@@ -45,8 +45,8 @@ Three kinds, one value per wrench axis k (:data:`~mapcli.wrench_models.AXES`):
     below it. (A floor of a hundredth of the noise variance was measured too:
     on the sample square snap-fit, screwing and round snap-fit datasets it gave
     equal or lower leave-one-out accuracy, 0.70 / 0.80 / 0.80 against
-    0.75 / 0.88 / 0.80 for the full noise variance.) ``eps`` depends on the demo only (up to the floor),
-    so all runs compared with one demo share it.
+    0.75 / 0.88 / 0.80 for the full noise variance.) ``eps`` depends on the
+    demo only (up to the floor), so all runs compared with one demo share it.
 
 All log-determinants come from Cholesky factors (:func:`log_det`), so nothing
 over- or underflows at N = 200 and beyond, and the features are computed from

@@ -222,7 +222,8 @@ def evaluation_markdown(report: Any, methods: list[str], command: str) -> str:
             continue
         seed_values = [v for task in report.seed.values() for v in task.get(protocol, [])]
         parts = [f"`{m}` {_mean(report, protocol, m):.1%}" for m in methods]
-        seed_text = (f"; the seed's published mean over the datasets it reports {sum(seed_values) / len(seed_values):.1%} "
+        seed_mean = sum(seed_values) / len(seed_values) if seed_values else 0.0
+        seed_text = (f"; the seed's published mean over the datasets it reports {seed_mean:.1%} "
                      "(its own data)" if seed_values else "")
         ahead = [m for m in methods if m != best and _mean(report, protocol, m)
                  > _mean(report, protocol, best)]

@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from writers import write_ros2_log
 
 T0_NS = 1_700_000_000_000_000_000

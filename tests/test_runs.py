@@ -49,7 +49,8 @@ def test_goal_frame_rotated_goal_hand_computed():
 
 def test_goal_frame_orientation_relative_rotation():
     goal = np.array([0, 0, 0, *QZ90])
-    q = geometry.multiply(QZ90, np.array([np.sin(0.1), 0, 0, np.cos(0.1)]))  # goal then 0.2 rad about x
+    # The goal's rotation, then 0.2 rad about x.
+    q = geometry.multiply(QZ90, np.array([np.sin(0.1), 0, 0, np.cos(0.1)]))
     _, ori = to_goal_frame(np.zeros((1, 3)), -q[None], goal)  # sign-flipped input
     np.testing.assert_allclose(ori[0], [np.sin(0.1), 0, 0, np.cos(0.1)], atol=1e-12)
 
