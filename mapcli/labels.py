@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import csv
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from mapcli.errors import LabelsError
@@ -23,11 +23,16 @@ _LABELS = {
 
 @dataclass(frozen=True)
 class LabelledLog:
-    """One training example: a log (or run npz), its label and optionally its demo."""
+    """One training example: a log (or run npz), its label and optionally its demo.
+
+    ``source`` is the labels CSV it came from (None for ``--success``/``--failure``),
+    named by errors about the training set as a whole.
+    """
 
     path: Path
     label: str
     demo: str | None = None
+    source: Path | None = field(default=None, compare=False)
 
 
 def parse_label(text: str) -> str | None:
@@ -78,7 +83,7 @@ def read_labels(csv_path: str | os.PathLike[str]) -> list[LabelledLog]:
                               hint="remove the duplicate row")
         seen.add(log_path)
         demo = (row.get("demo") or "").strip() or None
-        examples.append(LabelledLog(log_path, label, demo))
+        examples.append(LabelledLog(log_path, label, demo, source=path))
     if not examples:
         raise LabelsError("labels file has no rows", path=path,
                           hint="add one row per log: `rep_01.mcap,success`")

@@ -46,7 +46,14 @@ from mapcli.runs import (
     run_from_bytes,
     run_to_bytes,
 )
-from mapcli.wrench_models import AXES, AxisGP, InputScaling, WrenchModel, embed_inputs, fit_wrench_model
+from mapcli.wrench_models import (
+    AXES,
+    AxisGP,
+    InputScaling,
+    WrenchModel,
+    embed_inputs,
+    fit_wrench_model,
+)
 
 KERNEL = "theta0*exp(-theta1/2*(|dt|^2+|dx|^2+1-<q,q'>^2)) + sigma2*I"
 
