@@ -36,7 +36,17 @@ import numpy as np
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Chunk, ChunkIndex, DataEnd, Header, Message, Metadata, Schema
+from mcap.records import (
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Header,
+    Message,
+    Metadata,
+    Schema,
+    Statistics,
+)
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from mapcli.errors import LogError, StreamError, TruncatedLogError, UsageError
@@ -393,7 +403,7 @@ def _indexed_messages(f: IO[bytes], size: int, cat: _Catalogue,
         if ids and wanted.isdisjoint(ids):
             continue  # the chunk's message indexes name none of our channels
         start, length = index.chunk_start_offset, index.chunk_length
-        if not (len(MCAP_MAGIC) <= start and 9 < length and start + length <= size):
+        if not (len(MCAP_MAGIC) <= start and length > 9 and start + length <= size):
             raise ValueError(f"chunk index points outside the file ({start}+{length})")
         f.seek(start)
         raw = f.read(length)
@@ -411,6 +421,7 @@ def _scan(f: IO[bytes], size: int, plans: dict[int, _Plan] | None = None) -> _Ca
     f.seek(0)
     reader = StreamReader(f, validate_crcs=True, record_size_limit=size)
     ended = False  # past the DataEnd record: only summary records may follow
+    listed: int | None = None  # the message count in the summary's Statistics record
     try:
         for record in _guarded(reader.records):
             if ended:
@@ -418,6 +429,8 @@ def _scan(f: IO[bytes], size: int, plans: dict[int, _Plan] | None = None) -> _Ca
                     cat.damage = (f"corrupt at byte {min(f.tell(), size)} of {size} (a message "
                                   "follows the data end record)")
                     break
+                if isinstance(record, Statistics):
+                    listed = record.message_count
                 continue
             if isinstance(record, Message):
                 cat.message_count += 1
@@ -445,11 +458,14 @@ def _scan(f: IO[bytes], size: int, plans: dict[int, _Plan] | None = None) -> _Ca
             elif isinstance(record, DataEnd):
                 ended = True  # the summary only repeats and indexes the data section
     except _Damage as damage:
-        if ended:  # a damaged summary section; the data section is whole
-            return cat
-        where = min(f.tell(), size)
-        kind = "truncated" if where >= size else "corrupt"
-        cat.damage = f"{kind} at byte {where} of {size} ({_describe(damage.__cause__)})"
+        if not ended:  # (past DataEnd it is the summary section that is damaged)
+            where = min(f.tell(), size)
+            kind = "truncated" if where >= size else "corrupt"
+            cat.damage = f"{kind} at byte {where} of {size} ({_describe(damage.__cause__)})"
+    if cat.damage is None and listed is not None and cat.message_count < listed:
+        # e.g. a whole chunk cut out: the rest still parses, the statistics do not add up
+        cat.damage = (f"the data section holds {cat.message_count} of the {listed} messages "
+                      "its statistics list")
     return cat
 
 

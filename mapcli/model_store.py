@@ -2,7 +2,8 @@
 
 Layout (default ``./mapcli-model``)::
 
-    manifest.json                    format version, settings, demos, classifier, sha256 of every file
+    manifest.json                    format version, settings, demos, classifier,
+                                     the sha256 of every file
     demos/<name>/run.npz             the demo's normalized run
     demos/<name>/wrench_model.joblib the six GPs' hyperparameters, input scaling, log likelihoods
     classifier.joblib                NB parameters, training features, labels, log paths and hashes
@@ -212,7 +213,7 @@ def _read_once(directory: Path) -> ModelSnapshot:
             return ModelSnapshot(directory, manifest, files)
         except ModelError as exc:
             # Read what a writer swapped away mid-read (and is deleting): try again.
-            raise _transient(exc) if _swapped(directory, dir_fd) else exc
+            raise (_transient(exc) if _swapped(directory, dir_fd) else exc) from None
     finally:
         os.close(dir_fd)
 

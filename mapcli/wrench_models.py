@@ -93,6 +93,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import AbstractContextManager
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TypeVar
 
 import numpy as np
@@ -217,6 +218,14 @@ class WrenchModel:
         """Number of time steps N."""
         return int(self.inputs.shape[0])
 
+    @cached_property
+    def sq_distances(self) -> np.ndarray:
+        """Read-only ndarray of shape (n_steps, n_steps): :func:`squared_distances` of
+        the inputs, computed once (every axis's covariance needs them)."""
+        d2 = squared_distances(self.inputs, self.inputs)
+        d2.flags.writeable = False
+        return d2
+
     def covariance(self, k: int) -> np.ndarray:
         """``K_k`` of eq. 3 at the run's own inputs, noise and jitter included.
 
@@ -224,10 +233,11 @@ class WrenchModel:
             k: axis index into :data:`AXES`.
 
         Returns:
-            ndarray of shape (n_steps, n_steps).
+            ndarray of shape (n_steps, n_steps); equal to ``kernel_matrix(inputs,
+            inputs, theta0, theta1)`` plus ``sigma2 + jitter`` on the diagonal.
         """
         gp = self.axes[k]
-        cov = kernel_matrix(self.inputs, self.inputs, gp.theta0, gp.theta1)
+        cov = gp.theta0 * _correlation(self.sq_distances, gp.theta1)
         cov[np.diag_indices_from(cov)] += gp.sigma2 + gp.jitter
         return cov
 
@@ -512,22 +522,27 @@ def _screen(spectra: Sequence[_Spectrum], column: int, bounds: np.ndarray,
     Returns:
         ``(table, log_params)``: ndarray of shape (G, R) and of shape (G, R, 3).
     """
-    lam = np.stack([s.eigenvalues for s in spectra])[:, None, :]             # (G, 1, N)
-    z2 = np.stack([s.projections[:, column] for s in spectra])[:, None, :] ** 2
-    n = lam.shape[2]
-    shifted = lam + ratios[:, None]                                         # (G, R, N)
-    work = np.divide(z2, shifted)  # (G, R, N) arrays are ~1 MB: reuse them in place
-    q = work.sum(axis=2)                                                    # (G, R)
+    n = spectra[0].eigenvalues.shape[0]
+    q = np.empty((len(spectra), len(ratios)))                               # (G, R)
+    log_dets = np.empty_like(q)                                             # sum ln(lam + r)
+    shifted = np.empty((len(ratios), n))  # one theta1 row at a time: (R, N) stays in cache
+    work = np.empty_like(shifted)
+    for row, spectrum in enumerate(spectra):
+        np.add(spectrum.eigenvalues, ratios[:, None], out=shifted)
+        np.divide(spectrum.projections[:, column] ** 2, shifted, out=work)
+        work.sum(axis=1, out=q[row])
+        np.log(shifted, out=work).sum(axis=1, out=log_dets[row])
     log_theta0 = np.clip(np.log(q / n), bounds[0, 0], bounds[0, 1])
     log_sigma2 = np.log(ratios) + log_theta0
-    log_dets = np.log(shifted, out=work).sum(axis=2)
     table = -0.5 * (n * log_theta0 + log_dets + q * np.exp(-log_theta0) + n * _LOG_2PI)
     clipped = (log_sigma2 < bounds[2, 0]) | (log_sigma2 > bounds[2, 1])
     if np.any(clipped):
+        lam = np.stack([s.eigenvalues for s in spectra])                    # (G, N)
+        z2 = np.stack([s.projections[:, column] for s in spectra]) ** 2
         g, r = np.nonzero(clipped)
         log_sigma2[g, r] = np.clip(log_sigma2[g, r], bounds[2, 0], bounds[2, 1])
-        v = np.exp(log_theta0[g, r])[:, None] * lam[g, 0] + np.exp(log_sigma2[g, r])[:, None]
-        table[g, r] = -0.5 * (np.log(v) + z2[g, 0] / v).sum(axis=1) - 0.5 * n * _LOG_2PI
+        v = np.exp(log_theta0[g, r])[:, None] * lam[g] + np.exp(log_sigma2[g, r])[:, None]
+        table[g, r] = -0.5 * (np.log(v) + z2[g] / v).sum(axis=1) - 0.5 * n * _LOG_2PI
     log_theta1 = np.array([s.log_theta1 for s in spectra])
     log_params = np.stack([log_theta0, np.broadcast_to(log_theta1[:, None], q.shape),
                            log_sigma2], axis=2)
@@ -707,7 +722,10 @@ def fit_wrench_model(t: np.ndarray, position: np.ndarray, orientation: np.ndarra
         spectra = _map(threads, lambda g: _spectrum(d2, float(g), columns), list(grid))
         axes = [_fit_from_spectra(d2, theta1_bounds, spectra, k, columns[k], AXES[k], restarts)
                 for k in range(len(AXES))]
-    return WrenchModel(scaling=scaling, inputs=inputs, wrench=wrench, axes=tuple(axes))
+    model = WrenchModel(scaling=scaling, inputs=inputs, wrench=wrench, axes=tuple(axes))
+    d2.flags.writeable = False
+    vars(model)["sq_distances"] = d2  # what the cached property would compute
+    return model
 
 
 def single_threaded_blas() -> AbstractContextManager[object]:
