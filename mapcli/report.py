@@ -397,7 +397,7 @@ def draw_assessment(view: AssessView, path: str | os.PathLike[str]) -> Path:
             f"p(success) {a.p_success:.2f}", lines)
 
     outer = figure.add_gridspec(2, 3, left=0.055, right=0.985, bottom=0.09, top=0.79,
-                                wspace=0.2, hspace=0.34)
+                                wspace=0.3, hspace=0.34)
     rng = np.random.default_rng(_JITTER_SEED)
     band, run = view.band, view.run_wrench
     training = view.training
