@@ -415,23 +415,61 @@ def _indexed_messages(f: IO[bytes], size: int, cat: _Catalogue,
                 yield record
 
 
+def _unique_chunks(records: Iterator[Any], repeats: list[int]) -> Iterator[Any]:
+    """``records`` with each chunk followed by its own records; a chunk that repeats an
+    earlier one byte for byte (a copy spliced into the file: no writer does that) is
+    yielded but not broken up, and counted in ``repeats``, so its messages are neither
+    read twice nor counted against the statistics (where they could hide a lost chunk)."""
+    seen: set[tuple[int, ...]] = set()
+    for record in records:
+        yield record
+        if isinstance(record, Chunk):
+            key = (record.message_start_time, record.message_end_time,
+                   record.uncompressed_size, record.uncompressed_crc, len(record.data),
+                   zlib.crc32(record.data))
+            if key in seen:
+                repeats[0] += 1
+                continue
+            seen.add(key)
+            yield from breakup_chunk(record, validate_crc=True)
+
+
+def _message_record_at_or_after(f: IO[bytes], start: int, size: int) -> int | None:
+    """Byte offset of the first message or chunk record among the top-level records
+    from ``start`` (the summary section, where none belongs), or None."""
+    pos = start
+    while pos + 9 <= size:
+        f.seek(pos)
+        head = f.read(9)
+        if head[0] in (Opcode.MESSAGE, Opcode.CHUNK):
+            return pos
+        pos += 9 + struct.unpack_from("<Q", head, 1)[0]
+    return None
+
+
 def _scan(f: IO[bytes], size: int, plans: dict[int, _Plan] | None = None) -> _Catalogue:
     """Reads the data section front to back, stopping at the first damage; feeds ``plans``."""
     cat = _Catalogue()
     f.seek(0)
-    reader = StreamReader(f, validate_crcs=True, record_size_limit=size)
+    reader = StreamReader(f, validate_crcs=True, record_size_limit=size, emit_chunks=True)
     ended = False  # past the DataEnd record: only summary records may follow
+    summary_start = 0  # where the summary section begins (just after DataEnd)
     listed: int | None = None  # the message count in the summary's Statistics record
+    listed_per_channel: dict[int, int] = {}
+    repeats = [0]
     try:
-        for record in _guarded(reader.records):
+        for record in _guarded(_unique_chunks(reader.records, repeats)):
             if ended:
-                if isinstance(record, Message):  # data spliced into the summary section
+                if isinstance(record, (Message, Chunk)):  # data spliced into the summary
                     cat.damage = (f"corrupt at byte {min(f.tell(), size)} of {size} (a message "
                                   "follows the data end record)")
                     break
                 if isinstance(record, Statistics):
                     listed = record.message_count
+                    listed_per_channel = dict(record.channel_message_counts)
                 continue
+            if isinstance(record, Chunk):
+                continue  # its records follow
             if isinstance(record, Message):
                 cat.message_count += 1
                 cid = record.channel_id
@@ -457,15 +495,32 @@ def _scan(f: IO[bytes], size: int, plans: dict[int, _Plan] | None = None) -> _Ca
                 cat.profile, cat.library = record.profile, record.library
             elif isinstance(record, DataEnd):
                 ended = True  # the summary only repeats and indexes the data section
+                summary_start = f.tell()
     except _Damage as damage:
-        if not ended:  # (past DataEnd it is the summary section that is damaged)
+        if not ended:
             where = min(f.tell(), size)
             kind = "truncated" if where >= size else "corrupt"
             cat.damage = f"{kind} at byte {where} of {size} ({_describe(damage.__cause__)})"
+        else:  # a damaged summary section, unless it holds (cut or broken) data records
+            spliced = _message_record_at_or_after(f, summary_start, size)
+            if spliced is not None:
+                cat.damage = (f"corrupt at byte {spliced} of {size} (a message follows the "
+                              "data end record)")
     if cat.damage is None and listed is not None and cat.message_count < listed:
         # e.g. a whole chunk cut out: the rest still parses, the statistics do not add up
         cat.damage = (f"the data section holds {cat.message_count} of the {listed} messages "
                       "its statistics list")
+    if cat.damage is None:
+        for cid, count in sorted(listed_per_channel.items()):
+            if cat.counts.get(cid, 0) < count:  # a chunk cut out, another one added
+                channel = cat.channels.get(cid)
+                cat.damage = (f"the data section holds {cat.counts.get(cid, 0)} of the {count} "
+                              f"messages its statistics list on "
+                              f"{channel.topic if channel else f'channel {cid}'}")
+                break
+    if cat.damage is None and repeats[0]:
+        cat.notes.append(f"{repeats[0]} chunk(s) repeat an earlier chunk byte for byte; "
+                         "the copies were ignored")
     return cat
 
 

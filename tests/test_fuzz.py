@@ -189,8 +189,9 @@ def write_bases(folder: Path) -> list[Base]:
 
 
 def normalized(message: str, path: Path) -> str:
-    """An error message with its file and numbers blanked, to count distinct messages."""
-    return re.sub(r"\d+", "N", message.replace(str(path), "LOG"))
+    """An error message with its file and numbers (decimal, 0x hex) blanked, to count
+    distinct messages."""
+    return re.sub(r"0x[0-9a-fA-F]+|\d+", "N", message.replace(str(path), "LOG"))
 
 
 def run_case(path: Path, base: Base, assessor: Any) -> tuple[str, str]:
@@ -278,3 +279,51 @@ def test_mutated_logs_give_a_result_or_a_clean_error(bases: list[Base], assessor
     path.write_bytes(mutate(base.data, ops, donor.data))
     outcome, _ = run_case(path, base, assessor)
     assert outcome in ("ok", "recovered", "error")
+
+
+# --------------------------------------------------------------------------- campaign finds
+
+# Inputs tests/fuzz_campaign.py (seed 0) found read *silently wrong* (a strict read of a
+# CRC-protected log returned fewer messages than written, without an error):
+CAMPAIGN_FINDS: dict[str, tuple[str, list[Op], str]] = {
+    # case 1576: a chunk dropped and another one duplicated: the total message count
+    # still matched the statistics (the copy's exact duplicates were then dropped)
+    "chunk_dropped_another_repeated": (
+        "ros1", [("drop", 0.09276775032228224, 0.5491680798936374),
+                 ("dup", 0.3815833543106103, 0.7504501453742364)],
+        "damaged log: the data section holds 560 of the 601 messages its statistics list"),
+    # case 1681: a chunk swapped into the summary section, then the file cut inside it:
+    # the damage past the data end record was taken for a damaged summary
+    "chunk_moved_past_data_end_and_cut": (
+        "ros1", [("swap", 0.5030221512899484, 0.6838879971756003),
+                 ("swap", 0.2522542170792229, 0.2862279735967135),
+                 ("truncate", 0.9514353205447378)],
+        "(a message follows the data end record); only the first 560 messages are readable"),
+}
+
+
+@pytest.mark.parametrize("name", CAMPAIGN_FINDS)
+def test_campaign_finds_are_damage_not_silent_loss(bases: list[Base], assessor: Any,
+                                                   tmp_path: Path, name: str) -> None:
+    base_name, ops, fragment = CAMPAIGN_FINDS[name]
+    by_name = {b.name: b for b in bases}
+    base, donor = by_name[base_name], by_name["json"]
+    path = tmp_path / "case.mcap"
+    path.write_bytes(mutate(base.data, ops, donor.data))
+    with pytest.raises(TruncatedLogError) as damaged:
+        read_log(path)
+    assert fragment in str(damaged.value)
+    assert run_case(path, base, assessor)[0] == "recovered"
+
+
+def test_a_repeated_chunk_alone_is_ignored_and_noted(bases: list[Base], tmp_path: Path) -> None:
+    base = next(b for b in bases if b.name == "ros1")
+    records = top_records(base.data)
+    chunk = next(i for i, (a, _) in enumerate(records) if base.data[a] == 0x06)
+    path = tmp_path / "repeated.mcap"
+    path.write_bytes(mutate(base.data, [("dup", (chunk + 0.5) / len(records), 0.0)], b""))
+    streams = read_log(path)
+    np.testing.assert_array_equal(streams.wrench.values, base.wrench)
+    np.testing.assert_array_equal(streams.pose.values, base.pose)
+    assert "1 chunk(s) repeat an earlier chunk byte for byte; the copies were ignored" in \
+        streams.warnings
