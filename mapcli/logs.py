@@ -43,6 +43,7 @@ from mcap.records import (
     DataEnd,
     Header,
     Message,
+    MessageIndex,
     Metadata,
     Schema,
     Statistics,
@@ -415,15 +416,31 @@ def _indexed_messages(f: IO[bytes], size: int, cat: _Catalogue,
                 yield record
 
 
+class MessageIndexMismatch(Exception):
+    """A message index record that does not list the messages of the chunk before it."""
+
+
 def _unique_chunks(records: Iterator[Any], repeats: list[int]) -> Iterator[Any]:
-    """``records`` with each chunk followed by its own records; a chunk that repeats an
-    earlier one byte for byte (a copy spliced into the file: no writer does that) is
-    yielded but not broken up, and counted in ``repeats``, so its messages are neither
-    read twice nor counted against the statistics (where they could hide a lost chunk)."""
+    """``records`` with each chunk followed by its own records.
+
+    A chunk that repeats an earlier one byte for byte (a copy spliced into the
+    file: no writer does that) is yielded but not broken up, and counted in
+    ``repeats``, so its messages are neither read twice nor counted against the
+    statistics (where they could hide a lost chunk). A message index record must
+    list the log times of its channel's messages in the chunk before it (as
+    every writer writes it): one that does not means a chunk is missing or
+    damaged, which raises :class:`MessageIndexMismatch`.
+    """
     seen: set[tuple[int, ...]] = set()
+    times: dict[int, list[int]] = {}  # channel -> log times of its messages in the last chunk
     for record in records:
         yield record
-        if isinstance(record, Chunk):
+        if isinstance(record, MessageIndex):
+            if sorted(t for t, _ in record.records) != sorted(times.get(record.channel_id, [])):
+                raise MessageIndexMismatch(
+                    f"the message index of channel {record.channel_id} does not match the "
+                    "chunk before it: a chunk is missing or damaged")
+        elif isinstance(record, Chunk):
             key = (record.message_start_time, record.message_end_time,
                    record.uncompressed_size, record.uncompressed_crc, len(record.data),
                    zlib.crc32(record.data))
@@ -431,7 +448,11 @@ def _unique_chunks(records: Iterator[Any], repeats: list[int]) -> Iterator[Any]:
                 repeats[0] += 1
                 continue
             seen.add(key)
-            yield from breakup_chunk(record, validate_crc=True)
+            times = {}
+            for inner in breakup_chunk(record, validate_crc=True):
+                if isinstance(inner, Message):
+                    times.setdefault(inner.channel_id, []).append(inner.log_time)
+                yield inner
 
 
 def _message_record_at_or_after(f: IO[bytes], start: int, size: int) -> int | None:
@@ -455,7 +476,6 @@ def _scan(f: IO[bytes], size: int, plans: dict[int, _Plan] | None = None) -> _Ca
     ended = False  # past the DataEnd record: only summary records may follow
     summary_start = 0  # where the summary section begins (just after DataEnd)
     listed: int | None = None  # the message count in the summary's Statistics record
-    listed_per_channel: dict[int, int] = {}
     repeats = [0]
     try:
         for record in _guarded(_unique_chunks(reader.records, repeats)):
@@ -466,7 +486,6 @@ def _scan(f: IO[bytes], size: int, plans: dict[int, _Plan] | None = None) -> _Ca
                     break
                 if isinstance(record, Statistics):
                     listed = record.message_count
-                    listed_per_channel = dict(record.channel_message_counts)
                 continue
             if isinstance(record, Chunk):
                 continue  # its records follow
@@ -510,14 +529,6 @@ def _scan(f: IO[bytes], size: int, plans: dict[int, _Plan] | None = None) -> _Ca
         # e.g. a whole chunk cut out: the rest still parses, the statistics do not add up
         cat.damage = (f"the data section holds {cat.message_count} of the {listed} messages "
                       "its statistics list")
-    if cat.damage is None:
-        for cid, count in sorted(listed_per_channel.items()):
-            if cat.counts.get(cid, 0) < count:  # a chunk cut out, another one added
-                channel = cat.channels.get(cid)
-                cat.damage = (f"the data section holds {cat.counts.get(cid, 0)} of the {count} "
-                              f"messages its statistics list on "
-                              f"{channel.topic if channel else f'channel {cid}'}")
-                break
     if cat.damage is None and repeats[0]:
         cat.notes.append(f"{repeats[0]} chunk(s) repeat an earlier chunk byte for byte; "
                          "the copies were ignored")

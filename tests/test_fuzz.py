@@ -283,37 +283,78 @@ def test_mutated_logs_give_a_result_or_a_clean_error(bases: list[Base], assessor
 
 # --------------------------------------------------------------------------- campaign finds
 
-# Inputs tests/fuzz_campaign.py (seed 0) found read *silently wrong* (a strict read of a
-# CRC-protected log returned fewer messages than written, without an error):
-CAMPAIGN_FINDS: dict[str, tuple[str, list[Op], str]] = {
-    # case 1576: a chunk dropped and another one duplicated: the total message count
-    # still matched the statistics (the copy's exact duplicates were then dropped)
-    "chunk_dropped_another_repeated": (
-        "ros1", [("drop", 0.09276775032228224, 0.5491680798936374),
-                 ("dup", 0.3815833543106103, 0.7504501453742364)],
-        "damaged log: the data section holds 560 of the 601 messages its statistics list"),
-    # case 1681: a chunk swapped into the summary section, then the file cut inside it:
-    # the damage past the data end record was taken for a damaged summary
-    "chunk_moved_past_data_end_and_cut": (
-        "ros1", [("swap", 0.5030221512899484, 0.6838879971756003),
-                 ("swap", 0.2522542170792229, 0.2862279735967135),
-                 ("truncate", 0.9514353205447378)],
-        "(a message follows the data end record); only the first 560 messages are readable"),
+# Inputs tests/fuzz_campaign.py (seed 0) found read *silently wrong*: a strict read of a
+# CRC-protected log returned fewer wrench messages than written (465 to 468 of 500),
+# without an error. Each lost a whole chunk while its message index records stayed,
+# and the summary section was damaged (so the log was read by scanning) in a way that
+# also hid the loss from the statistics check. Now: a damaged log.
+LOST_CHUNK = "does not match the chunk before it: a chunk is missing or damaged"
+CAMPAIGN_FINDS: dict[str, tuple[str, list[Op]]] = {
+    # a chunk dropped, another one duplicated: the message count matched the statistics
+    "case_1576": ("ros1", [("drop", 0.09276775032228224, 0.5491680798936374),
+                           ("dup", 0.3815833543106103, 0.7504501453742364)]),
+    # a chunk swapped into the summary section, then the file cut inside it
+    "case_1681": ("ros1", [("swap", 0.5030221512899484, 0.6838879971756003),
+                           ("swap", 0.2522542170792229, 0.2862279735967135),
+                           ("truncate", 0.9514353205447378)]),
+    # a chunk dropped, then bytes overwritten in the summary (its statistics unreadable)
+    "case_8017": ("ros1", [("drop", 0.2514611692325093, 0.36871481249587845),
+                           ("bytes", 0.9448333709213375, b"\x93\xfd\x86\x8f^\xa0U")]),
+    # a chunk dropped, another duplicated, bytes of the log spliced into its summary
+    "case_8737": ("ros2", [("drop", 0.490803794992698, 0.04049680705072023),
+                           ("dup", 0.6248960443539808, 0.3043923955142447),
+                           ("splice", False, 0.587430386353072, 418, 0.9429648779292434)]),
 }
 
 
 @pytest.mark.parametrize("name", CAMPAIGN_FINDS)
 def test_campaign_finds_are_damage_not_silent_loss(bases: list[Base], assessor: Any,
                                                    tmp_path: Path, name: str) -> None:
-    base_name, ops, fragment = CAMPAIGN_FINDS[name]
+    base_name, ops = CAMPAIGN_FINDS[name]
     by_name = {b.name: b for b in bases}
-    base, donor = by_name[base_name], by_name["json"]
+    base = by_name[base_name]
+    donor = bases[(bases.index(base) + 1) % len(bases)]
     path = tmp_path / "case.mcap"
     path.write_bytes(mutate(base.data, ops, donor.data))
-    with pytest.raises(TruncatedLogError) as damaged:
+    with pytest.raises(TruncatedLogError, match=LOST_CHUNK):
         read_log(path)
-    assert fragment in str(damaged.value)
     assert run_case(path, base, assessor)[0] == "recovered"
+
+
+def without_message_indexes(data: bytes) -> bytes:
+    """The log with its (optional) message index records cut out."""
+    records = top_records(data)
+    kept = [data[a:b] for a, b in records if data[a] != 0x07]
+    return data[:8] + b"".join(kept) + data[records[-1][1]:]
+
+
+def test_without_message_indexes_a_lost_chunk_still_shows(bases: list[Base],
+                                                          tmp_path: Path) -> None:
+    """The checks behind the message index one: a byte-for-byte repeated chunk is not
+    counted (so it cannot make up for a lost one in the statistics), and a chunk
+    cut inside the summary section is damage of the data."""
+    base = next(b for b in bases if b.name == "ros1")
+    plain = without_message_indexes(base.data)
+    path = tmp_path / "plain.mcap"
+    path.write_bytes(plain)
+    streams = read_log(path)  # no message indexes, offsets off: read whole by scanning
+    np.testing.assert_array_equal(streams.wrench.values, base.wrench)
+    records = top_records(plain)
+    chunks = [i for i, (a, _) in enumerate(records) if plain[a] == 0x06]
+    n = len(records)
+    dropped_and_repeated = mutate(plain, [("drop", (chunks[2] + 0.5) / n, 0.0),
+                                          ("dup", (chunks[5] - 1 + 0.5) / (n - 1), 0.0)], b"")
+    path.write_bytes(dropped_and_repeated)
+    with pytest.raises(TruncatedLogError, match="the data section holds .* of the 601 messages "
+                                                "its statistics list"):
+        read_log(path)
+    data_end = next(i for i, (a, _) in enumerate(records) if plain[a] == 0x0F)
+    (a, b), (c, d) = records[chunks[-1]], records[data_end + 2]
+    moved = plain[:a] + plain[c:d] + plain[b:c] + plain[a:b] + plain[d:]
+    start = a + (d - c) + (c - b)  # where the chunk now sits, past the data end record
+    path.write_bytes(moved[:start + (b - a) // 2])
+    with pytest.raises(TruncatedLogError, match="a message follows the data end record"):
+        read_log(path)
 
 
 def test_a_repeated_chunk_alone_is_ignored_and_noted(bases: list[Base], tmp_path: Path) -> None:
