@@ -74,6 +74,9 @@ TIME_BASES = ("header", "log")
 MIN_RECOVERED = 2  # messages per stream a recovered log must keep
 QUATERNION_EPS = 1e-9
 MAX_ABS_VALUE = 1e9  # |N|, |N·m|, |m| or quaternion component: beyond it a value is corrupt
+# A chunk claiming more than this many uncompressed bytes is corrupt: writers cut chunks
+# at about 1 MiB, and a damaged size field must not make the decompressor ask for terabytes.
+MAX_CHUNK_BYTES = 1 << 30
 _INT64_MAX = (1 << 63) - 1
 _LISTED = 12  # channels named in one error message
 
@@ -411,9 +414,18 @@ def _indexed_messages(f: IO[bytes], size: int, cat: _Catalogue,
         if raw[0] != Opcode.CHUNK or struct.unpack_from("<Q", raw, 1)[0] != length - 9:
             raise ValueError(f"chunk index points at no chunk (byte {start})")
         chunk = Chunk.read(ReadDataStream(io.BytesIO(memoryview(raw)[9:])))
-        for record in breakup_chunk(chunk, validate_crc=True):
+        for record in breakup_chunk(_plausible(chunk), validate_crc=True):
             if isinstance(record, Message) and record.channel_id in wanted:
                 yield record
+
+
+def _plausible(chunk: Chunk) -> Chunk:
+    """``chunk``, if its uncompressed size could be real; raises ValueError if not."""
+    claimed = chunk.uncompressed_size
+    if claimed > MAX_CHUNK_BYTES:
+        raise ValueError(f"a chunk claims {claimed} uncompressed bytes (more than "
+                         f"{MAX_CHUNK_BYTES}): its size field is corrupt")
+    return chunk
 
 
 class MessageIndexMismatch(Exception):
@@ -449,7 +461,7 @@ def _unique_chunks(records: Iterator[Any], repeats: list[int]) -> Iterator[Any]:
                 continue
             seen.add(key)
             times = {}
-            for inner in breakup_chunk(record, validate_crc=True):
+            for inner in breakup_chunk(_plausible(record), validate_crc=True):
                 if isinstance(inner, Message):
                     times.setdefault(inner.channel_id, []).append(inner.log_time)
                 yield inner

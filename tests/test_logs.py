@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -547,6 +548,26 @@ def test_corrupt_chunk_behind_a_sound_summary(tmp_path: Path, demo: Arrays) -> N
     n = len(streams.wrench.t_ns)
     assert streams.recovered and 0 < n < 200
     close(streams.wrench.values, demo.wrench[:n])
+
+
+@pytest.mark.parametrize("summary", [True, False])
+def test_a_chunk_claiming_a_huge_size_is_damage(tmp_path: Path, demo: Arrays,
+                                                summary: bool) -> None:
+    # A flipped bit in a chunk's uncompressed_size field must not make the decompressor
+    # try to allocate it; with and without a usable summary (the indexed and scan paths).
+    path = write_ros2_log(tmp_path / "run.mcap", **demo.kwargs())
+    with open(path, "rb") as f:
+        chunks = make_reader(f).get_summary().chunk_indexes  # type: ignore[union-attr]
+    data = bytearray(path.read_bytes())
+    size_field = chunks[1].chunk_start_offset + 1 + 8 + 16  # opcode, length, start/end time
+    struct.pack_into("<Q", data, size_field, 1 << 44)
+    if not summary:
+        data = data[:-40]  # cut the footer: the log is scanned
+    path.write_bytes(bytes(data))
+    with pytest.raises(TruncatedLogError, match=r"claims 17592186044416 uncompressed bytes"):
+        read_log(path)
+    streams = read_log(path, recover=True)
+    assert streams.recovered and 0 < len(streams.wrench.t_ns) < 200
 
 
 def test_random_corruption_gives_clean_errors_or_exact_data(tmp_path: Path, demo: Arrays) -> None:
