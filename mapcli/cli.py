@@ -145,6 +145,9 @@ ModelDir = Annotated[Path | None, typer.Option(
     "--model-dir", "-m", help="Model directory [env MAPCLI_MODEL_DIR; default ./mapcli-model].")]
 Jobs = Annotated[int | None, typer.Option(
     "--jobs", "-j", help="Parallel GP fits over the six axes (default: all cores).")]
+AssessJobs = Annotated[int | None, typer.Option(
+    "--jobs", "-j", help="Parallel GP fits over the six axes; with 8 or more logs, one "
+    "worker process per job instead (default: all cores).")]
 Recover = Annotated[bool, typer.Option(
     help="Use what can be read of a damaged (e.g. truncated) log, flagged as recovered.")]
 
@@ -364,7 +367,7 @@ def assess(
     threshold: Annotated[float, typer.Option(
         help="p(success) below which a part fails.")] = 0.5,
     json_lines: Annotated[bool, typer.Option("--json", help="JSON Lines on stdout.")] = False,
-    jobs: Jobs = None,
+    jobs: AssessJobs = None,
     recover: Recover = False,
     report: Report = None,
     quiet: Quiet = False,

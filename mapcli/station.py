@@ -495,12 +495,90 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
     return Assessor(Path(model_dir), loaded, classifier, kind)
 
 
+# A batch of at least this many logs is spread over worker processes (one per job). On
+# the 2-core build machine a 100-log batch went from 9.8 to ~17 parts/s; for a few logs
+# the workers' start-up (a fork, ~10 ms each) is not worth it, and one log never uses them.
+PARALLEL_MIN_LOGS = 8
+
+_worker_assessor: Assessor | None = None  # set in each worker process by _start_worker
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
 def assess_logs(assessor: Assessor, logs: Iterable[str | Path], *, threshold: float = 0.5,
                 jobs: int | None = None, recover: bool = False
                 ) -> Iterator[Assessment | AssessFailure]:
-    """Assess each log; a bad log yields an :class:`AssessFailure` and the rest go on."""
-    for log in logs:
+    """Assess each log, in order; a bad log yields an :class:`AssessFailure` and the rest go on.
+
+    With ``jobs`` >= 2 (default: the number of cores) and at least
+    :data:`PARALLEL_MIN_LOGS` logs, the logs are assessed by ``jobs`` forked worker
+    processes that share the already loaded (and verified) model, each fitting
+    with one thread. Results are the same, bit for bit, as assessing one by one
+    (the fits are deterministic whatever the thread count); only ``elapsed_s``
+    differs. Where fork is not available the logs are assessed one by one.
+    """
+    logs = list(logs)
+    workers = min(_job_count(jobs), len(logs))
+    if workers < 2 or len(logs) < PARALLEL_MIN_LOGS or not _can_fork():
+        for log in logs:
+            yield _assess_or_fail(assessor, log, threshold, jobs, recover)
+        return
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    context = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                             initializer=_start_worker,
+                             initargs=(assessor, os.getpid())) as pool:
+        futures = [pool.submit(_assess_in_worker, log, threshold, recover) for log in logs]
         try:
-            yield assessor.assess(log, threshold=threshold, jobs=jobs, recover=recover)
-        except MapcliError as exc:
-            yield AssessFailure(str(log), str(exc))
+            for future in futures:
+                yield future.result()
+        finally:
+            for future in futures:
+                future.cancel()
+
+
+def _assess_or_fail(assessor: Assessor, log: str | Path, threshold: float, jobs: int | None,
+                    recover: bool) -> Assessment | AssessFailure:
+    try:
+        return assessor.assess(log, threshold=threshold, jobs=jobs, recover=recover)
+    except MapcliError as exc:
+        return AssessFailure(str(log), str(exc))
+
+
+def _job_count(jobs: int | None) -> int:
+    import os
+
+    return (os.cpu_count() or 1) if jobs is None else max(1, jobs)
+
+
+def _can_fork() -> bool:
+    import multiprocessing
+
+    return "fork" in multiprocessing.get_all_start_methods()
+
+
+def _start_worker(assessor: Assessor, parent: int) -> None:
+    """Worker set-up: keep the model; the parent handles Ctrl-C (and stops the workers);
+    die with the parent, so a station script's timeout that kills mapcli leaves no
+    orphaned workers behind (Linux ``PR_SET_PDEATHSIG``)."""
+    import contextlib
+    import ctypes
+    import os
+    import signal
+
+    global _worker_assessor
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # (Not Linux: a killed parent's workers wait on their queue until it is closed.)
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+    _worker_assessor = assessor
+
+
+def _assess_in_worker(log: str | Path, threshold: float,
+                      recover: bool) -> Assessment | AssessFailure:
+    assert _worker_assessor is not None, "worker not started by assess_logs"
+    return _assess_or_fail(_worker_assessor, log, threshold, 1, recover)

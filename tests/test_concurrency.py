@@ -501,3 +501,52 @@ def test_same_inputs_give_the_same_bytes_across_runs_and_jobs(models: Models) ->
         assert masked(other.assess_stdout) == masked(first.assess_stdout)
     raw = json.loads((first.model / "manifest.json").read_text())
     assert raw != strip_times(raw) and raw["created"]  # the time stamps are all that differ
+
+
+# --------------------------------------------------------------------------- batch workers
+
+
+def children_of(pid: int) -> set[int]:
+    """Pids whose parent is ``pid`` (from /proc)."""
+    found = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            found.add(int(stat.parent.name))
+    return found
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+def test_a_killed_batch_assess_leaves_no_worker_processes(models: Models,
+                                                          tmp_path: Path) -> None:
+    """A station's timeout may SIGKILL ``mapcli assess``: its batch workers die with it."""
+    logs = [models.dataset / f"rep_0{i}.mcap" for i in range(1, 9)] * 60
+    proc = start("assess", "-m", models.model_a, "-j", 2, *logs, cwd=tmp_path)
+    deadline = time.monotonic() + 60
+    workers: set[int] = set()
+    while len(workers) < 2 and proc.poll() is None and time.monotonic() < deadline:
+        workers = children_of(proc.pid)
+        time.sleep(0.05)
+    assert len(workers) == 2, "the batch did not start two worker processes"
+    proc.kill()
+    proc.wait()  # not communicate(): orphaned workers would hold its pipes open
+    for pipe in (proc.stdout, proc.stderr):
+        pipe.close()  # type: ignore[union-attr]
+    deadline = time.monotonic() + 10
+    while any(alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    left = [w for w in workers if alive(w)]
+    for w in left:  # do not leave them to the rest of the suite
+        os.kill(w, signal.SIGKILL)
+    assert not left, "batch workers outlived a killed mapcli assess"

@@ -67,6 +67,27 @@ def test_assess_is_deterministic_across_jobs(toy_model, toy_dataset):
     assert a.features == b.features and a.p_success == b.p_success
 
 
+def test_a_batch_in_worker_processes_equals_one_by_one(toy_model, toy_dataset, tmp_path):
+    from dataclasses import replace
+
+    from mapcli.station import PARALLEL_MIN_LOGS
+
+    assessor = load_assessor(toy_model)
+    rows = read_labels(toy_dataset / "labels.csv")
+    logs = [r.path for r in rows] + [tmp_path / "missing.mcap", rows[0].path]
+    assert len(logs) >= PARALLEL_MIN_LOGS  # so jobs=2 takes the worker-process path
+
+    def comparable(results):
+        return [r if isinstance(r, AssessFailure) else replace(r, elapsed_s=0.0)
+                for r in results]
+
+    one_by_one = comparable(assess_logs(assessor, logs, jobs=1))
+    workers = comparable(assess_logs(assessor, logs, jobs=2))
+    assert workers == one_by_one  # same order, bit-identical features and p(success)
+    assert isinstance(workers[-2], AssessFailure) and "missing.mcap" in workers[-2].error
+    assert [r.log for r in workers] == [str(log) for log in logs]
+
+
 def test_refitting_the_trained_demo_requires_retraining(model, toy_dataset):
     fit_demo(model, toy_dataset / "rep_01.mcap", settings=IngestSettings(samples=40), jobs=1)
     with pytest.raises(ModelError, match="retrain"):
