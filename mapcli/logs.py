@@ -30,7 +30,7 @@ from array import array
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import IO, Any, TypeVar
+from typing import IO, Any, TypeVar, cast
 
 import numpy as np
 from mcap.data_stream import ReadDataStream
@@ -480,11 +480,33 @@ def _message_record_at_or_after(f: IO[bytes], start: int, size: int) -> int | No
     return None
 
 
+class _Clamped:
+    """``f`` with ``read(n)`` never asking for more than what is left of the file.
+
+    mcap reads a record's fields whole (``read(length)``), so a corrupt length
+    field inside a record (e.g. a chunk's records length) would otherwise ask
+    Python to allocate that many bytes first: a MemoryError, or on a machine
+    without overcommit, memory the process does not have.
+    """
+
+    def __init__(self, f: IO[bytes], size: int) -> None:
+        self._f = f
+        self._size = size
+
+    def read(self, n: int = -1) -> bytes:
+        left = max(0, self._size - self._f.tell())
+        return self._f.read(left if n < 0 else min(n, left))
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._f, name)
+
+
 def _scan(f: IO[bytes], size: int, plans: dict[int, _Plan] | None = None) -> _Catalogue:
     """Reads the data section front to back, stopping at the first damage; feeds ``plans``."""
     cat = _Catalogue()
     f.seek(0)
-    reader = StreamReader(f, validate_crcs=True, record_size_limit=size, emit_chunks=True)
+    reader = StreamReader(cast(IO[bytes], _Clamped(f, size)), validate_crcs=True,
+                          record_size_limit=size, emit_chunks=True)
     ended = False  # past the DataEnd record: only summary records may follow
     summary_start = 0  # where the summary section begins (just after DataEnd)
     listed: int | None = None  # the message count in the summary's Statistics record

@@ -570,6 +570,23 @@ def test_a_chunk_claiming_a_huge_size_is_damage(tmp_path: Path, demo: Arrays,
     assert streams.recovered and 0 < len(streams.wrench.t_ns) < 200
 
 
+def test_a_huge_length_inside_a_record_is_not_allocated(tmp_path: Path, demo: Arrays) -> None:
+    # A corrupt records-length field inside a chunk, read by scanning (no footer): the
+    # read is clamped to the file, so it is plain damage, not a MemoryError.
+    path = write_ros2_log(tmp_path / "run.mcap", **demo.kwargs())
+    with open(path, "rb") as f:
+        chunks = make_reader(f).get_summary().chunk_indexes  # type: ignore[union-attr]
+    data = bytearray(path.read_bytes())
+    start = chunks[1].chunk_start_offset
+    name_length = struct.unpack_from("<I", data, start + 9 + 28)[0]  # the compression name
+    struct.pack_into("<Q", data, start + 9 + 32 + name_length, 1 << 50)
+    path.write_bytes(bytes(data[:-40]))
+    with pytest.raises(TruncatedLogError) as caught:
+        read_log(path)
+    assert "MemoryError" not in str(caught.value)
+    assert 0 < len(read_log(path, recover=True).wrench.t_ns) < 200
+
+
 def test_random_corruption_gives_clean_errors_or_exact_data(tmp_path: Path, demo: Arrays) -> None:
     whole = write_ros2_log(tmp_path / "whole.mcap", **demo.kwargs()).read_bytes()
     rng = np.random.default_rng(7)
