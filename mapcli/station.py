@@ -514,7 +514,7 @@ def assess_logs(assessor: Assessor, logs: Iterable[str | Path], *, threshold: fl
     processes that share the already loaded (and verified) model, each fitting
     with one thread. Results are the same, bit for bit, as assessing one by one
     (the fits are deterministic whatever the thread count); only ``elapsed_s``
-    differs. Where fork is not available the logs are assessed one by one.
+    differs. Off Linux the logs are assessed one by one.
     """
     logs = list(logs)
     workers = min(_job_count(jobs), len(logs))
@@ -554,9 +554,12 @@ def _job_count(jobs: int | None) -> int:
 
 
 def _can_fork() -> bool:
+    """Linux only: fork is unsafe with macOS system libraries, and the workers rely on
+    ``PR_SET_PDEATHSIG`` to die with a killed parent."""
     import multiprocessing
+    import sys
 
-    return "fork" in multiprocessing.get_all_start_methods()
+    return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
 
 
 def _start_worker(assessor: Assessor, parent: int) -> None:
