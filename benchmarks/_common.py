@@ -19,6 +19,7 @@ import platform
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -215,3 +216,19 @@ def task_logs(model: Path, count: int) -> list[Path]:
     task = model_dataset(model).parent
     reps = sorted(p for d in sorted(task.glob("dataset*")) for p in d.glob("rep_*.mcap"))
     return (reps * (count // max(len(reps), 1) + 1))[:count]
+
+
+def ensure_model(model: Path | None) -> Path:
+    """``model``, else the shipped sample model, else one trained now in a temp dir."""
+    if model is not None:
+        return model
+    default = SAMPLE_LOGS / "model"
+    if (default / "manifest.json").exists():
+        return default
+    target = Path(tempfile.mkdtemp(prefix="mapcli-bench-model-")) / "model"
+    dataset = SAMPLE_LOGS / "square_snap_fit" / "dataset1"
+    for argv in (["fit-demo", str(dataset / "demo.mcap"), "-m", str(target)],
+                 ["train", str(dataset / "labels.csv"), "-m", str(target)]):
+        subprocess.run([sys.executable, "-m", "mapcli", "-q", *argv], check=True, cwd=REPO,
+                       capture_output=True)
+    return target

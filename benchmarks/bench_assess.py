@@ -45,6 +45,7 @@ from pathlib import Path
 from _common import (
     REPO,
     TIME_V,
+    ensure_model,
     median,
     met,
     model_dataset,
@@ -52,7 +53,6 @@ from _common import (
     row,
     task_logs,
 )
-from bench_jobs import ensure_model
 
 LATENCY_TARGET_S = 1.0
 BATCH_TARGET = 10.0

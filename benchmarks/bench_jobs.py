@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -34,7 +33,7 @@ from pathlib import Path
 import numpy as np
 from _common import (
     REPO,
-    SAMPLE_LOGS,
+    ensure_model,
     fit_inputs,
     interleaved,
     median,
@@ -162,21 +161,6 @@ def part_b(model: Path, rounds: int, model_arg: str = "") -> str:
                "never slower", f"{median(times['2']):.3f} s vs {median(times['1']):.3f} s "
                f"({speedup:.3f}x, quartiles {low:.2f}-{high:.2f})", met(speedup >= NOISE),
                f"`python benchmarks/bench_jobs.py{model_arg}`")
-
-
-def ensure_model(model: Path | None) -> Path:
-    if model is not None:
-        return model
-    default = SAMPLE_LOGS / "model"
-    if (default / "manifest.json").exists():
-        return default
-    target = Path(tempfile.mkdtemp(prefix="mapcli-bench-model-")) / "model"
-    dataset = SAMPLE_LOGS / "square_snap_fit" / "dataset1"
-    for argv in (["fit-demo", str(dataset / "demo.mcap"), "-m", str(target)],
-                 ["train", str(dataset / "labels.csv"), "-m", str(target)]):
-        subprocess.run([sys.executable, "-m", "mapcli", "-q", *argv], check=True, cwd=REPO,
-                       capture_output=True)
-    return target
 
 
 def main() -> None:

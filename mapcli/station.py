@@ -10,9 +10,11 @@ Nothing here prints; every operator-facing problem is a :class:`MapcliError`.
 
 from __future__ import annotations
 
+import os
+import sys
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -53,6 +55,7 @@ from mapcli.wrench_models import (
     WrenchModel,
     embed_inputs,
     fit_wrench_model,
+    job_count,
 )
 
 KERNEL = "theta0*exp(-theta1/2*(|dt|^2+|dx|^2+1-<q,q'>^2)) + sigma2*I"
@@ -496,7 +499,8 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
 
 
 # A batch of at least this many logs is spread over worker processes (one per job). On
-# the 2-core build machine a 100-log batch went from 9.8 to ~17 parts/s; for a few logs
+# the 2-core build machine a 100-log batch went from 9.8-11.7 to 21.3 parts/s
+# (docs/performance.md, figure 4); for a few logs
 # the workers' start-up (a fork, ~10 ms each) is not worth it, and one log never uses them.
 PARALLEL_MIN_LOGS = 8
 
@@ -517,13 +521,12 @@ def assess_logs(assessor: Assessor, logs: Iterable[str | Path], *, threshold: fl
     differs. Off Linux the logs are assessed one by one.
     """
     logs = list(logs)
-    workers = min(_job_count(jobs), len(logs))
+    workers = min(job_count(jobs), len(logs))
     if workers < 2 or len(logs) < PARALLEL_MIN_LOGS or not _can_fork():
         for log in logs:
             yield _assess_or_fail(assessor, log, threshold, jobs, recover)
         return
     import multiprocessing
-    import os
     from concurrent.futures import ProcessPoolExecutor
 
     context = multiprocessing.get_context("fork")
@@ -547,17 +550,10 @@ def _assess_or_fail(assessor: Assessor, log: str | Path, threshold: float, jobs:
         return AssessFailure(str(log), str(exc))
 
 
-def _job_count(jobs: int | None) -> int:
-    import os
-
-    return (os.cpu_count() or 1) if jobs is None else max(1, jobs)
-
-
 def _can_fork() -> bool:
     """Linux only: fork is unsafe with macOS system libraries, and the workers rely on
     ``PR_SET_PDEATHSIG`` to die with a killed parent."""
     import multiprocessing
-    import sys
 
     return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
 
@@ -566,15 +562,12 @@ def _start_worker(assessor: Assessor, parent: int) -> None:
     """Worker set-up: keep the model; the parent handles Ctrl-C (and stops the workers);
     die with the parent, so a station script's timeout that kills mapcli leaves no
     orphaned workers behind (Linux ``PR_SET_PDEATHSIG``)."""
-    import contextlib
     import ctypes
-    import os
     import signal
 
     global _worker_assessor
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    # (Not Linux: a killed parent's workers wait on their queue until it is closed.)
-    with contextlib.suppress(OSError, AttributeError):
+    with suppress(OSError, AttributeError):  # a libc without prctl: nothing to arm
         ctypes.CDLL(None).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
     if os.getppid() != parent:  # the parent died before prctl took effect
         os._exit(1)

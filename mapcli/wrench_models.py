@@ -712,7 +712,7 @@ def fit_wrench_model(t: np.ndarray, position: np.ndarray, orientation: np.ndarra
     for k, axis in enumerate(AXES):  # fail fast, before any work
         _check_axis(inputs, wrench[:, k], axis)
     _check_restarts(restarts)
-    n_jobs = (os.cpu_count() or 1) if jobs is None else jobs
+    n_jobs = job_count(jobs)
     if n_jobs < 1:
         raise FitError(f"jobs must be at least 1, not {jobs}")
     columns = [np.ascontiguousarray(wrench[:, k]) for k in range(len(AXES))]
@@ -726,6 +726,11 @@ def fit_wrench_model(t: np.ndarray, position: np.ndarray, orientation: np.ndarra
     d2.flags.writeable = False
     vars(model)["sq_distances"] = d2  # what the cached property would compute
     return model
+
+
+def job_count(jobs: int | None) -> int:
+    """``jobs`` as given, or the number of cores for None (the ``--jobs`` default)."""
+    return (os.cpu_count() or 1) if jobs is None else jobs
 
 
 def single_threaded_blas() -> AbstractContextManager[object]:
