@@ -1,6 +1,9 @@
 """CI regression on the sample logs: the shipped model, pinned verdicts, accuracy floors.
 
 A change to the method shows up here as a failing test with a readable diff.
+Everything here is compared with files committed from another machine, so fitted
+numbers are compared by value within the tolerances of ``model_compare`` (BLAS rounds
+differently on other CPUs), verdicts and labels exactly; never bytes of a fitted file.
 After an intended change, regenerate the pinned files and review their diff:
 
     MAPCLI_UPDATE_GOLDEN=1 python -m pytest tests/test_regression.py
@@ -10,29 +13,39 @@ After an intended change, regenerate the pinned files and review their diff:
 
 from __future__ import annotations
 
+import copy
 import json
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
+from model_compare import FITTED, INGEST, P_ATOL, differences, model_differences, npz_payload
 
 from mapcli.evaluation import evaluate, featurize, load_dataset
 from mapcli.features import DEFAULT_FEATURE_KIND, FEATURE_KINDS
-from mapcli.labels import read_labels
+from mapcli.labels import SUCCESS, read_labels
+from mapcli.model_store import dump_joblib, load_joblib
 from mapcli.station import assess_logs, fit_demo, load_assessor, train
 
 REPO = Path(__file__).resolve().parent.parent
 GOLDEN = Path(__file__).parent / "golden"
 UPDATE = bool(os.environ.get("MAPCLI_UPDATE_GOLDEN"))
-P_TOLERANCE = 1e-6  # absolute, on p(success); verdicts must match exactly
-TIMESTAMPS = {"created", "updated", "fitted", "trained"}
+TIMESTAMPS = frozenset({"created", "updated", "fitted", "trained"})
+# sha256 of the model's own files (manifest "files", classifier "trained_against"):
+# hashes of fitted bytes, which differ by machine; the files are compared by value.
+# (The sha256 of input logs, "source" and the classifier's "logs", stay exact.)
+FITTED_HASHES = frozenset({"files", "trained_against"})
 
+TRAINING_SET = "sample_logs/screwing/dataset1"
+# Pinned verdicts: screwing logs (the shipped model's task) that are NOT in its training
+# set, with both labels and both verdicts (including the misses: rep_04 and dataset3's
+# rep_08 are failures it passes, dataset2's rep_06 a success it fails), none within 0.05
+# of the threshold, where another machine's last bits could not flip them.
 GOLDEN_LOGS = [
-    *(f"sample_logs/screwing/dataset1/rep_{i:02d}.mcap" for i in range(1, 7)),
-    "sample_logs/screwing/dataset2/rep_01.mcap",
-    "sample_logs/square_snap_fit/dataset1/rep_01.mcap",
-    "sample_logs/speaker_screwing/dataset1/rep_01.mcap",
+    *(f"sample_logs/screwing/dataset2/rep_{i:02d}.mcap" for i in (1, 2, 4, 6, 14, 19, 20)),
+    *(f"sample_logs/screwing/dataset3/rep_{i:02d}.mcap" for i in (1, 3, 8, 10, 14)),
 ]
 FLOOR_DATASETS = [
     "sample_logs/screwing/dataset1", "sample_logs/screwing/dataset2",
@@ -42,50 +55,123 @@ FLOOR_DATASETS = [
 ]
 
 
-def _strip_timestamps(value):
-    if isinstance(value, dict):
-        return {k: _strip_timestamps(v) for k, v in value.items() if k not in TIMESTAMPS}
-    return value
-
-
 def _compare_or_update(path: Path, actual: dict) -> dict:
     if UPDATE:
         path.write_text(json.dumps(actual, indent=2, sort_keys=True) + "\n")
     return json.loads(path.read_text())
 
 
+def _model_differences(expected: Path, actual: Path) -> list[str]:
+    return model_differences(expected, actual, ignore_keys=TIMESTAMPS | FITTED_HASHES)
+
+
 def test_shipped_model_is_what_the_documented_command_produces(tmp_path, monkeypatch):
+    """By value: rebuilt on another CPU the fitted floats differ in their last bits."""
     monkeypatch.chdir(REPO)
     rebuilt = tmp_path / "model"
-    fit_demo(rebuilt, Path("sample_logs/screwing/dataset1/demo.mcap"))
-    train(rebuilt, read_labels("sample_logs/screwing/dataset1/labels.csv"))
+    fit_demo(rebuilt, Path(f"{TRAINING_SET}/demo.mcap"))
+    train(rebuilt, read_labels(f"{TRAINING_SET}/labels.csv"))
     shipped = REPO / "sample_logs" / "model"
-    names = sorted(str(p.relative_to(shipped)) for p in shipped.rglob("*") if p.is_file())
-    assert names == sorted(str(p.relative_to(rebuilt)) for p in rebuilt.rglob("*")
-                           if p.is_file())
-    for name in names:
-        if name == "manifest.json":
-            a = _strip_timestamps(json.loads((shipped / name).read_text()))
-            b = _strip_timestamps(json.loads((rebuilt / name).read_text()))
-            assert a == b
-        else:
-            assert (shipped / name).read_bytes() == (rebuilt / name).read_bytes(), name
+    assert _model_differences(shipped, rebuilt) == []
     assert json.loads((shipped / "manifest.json").read_text())["classifier"][
         "feature_kind"] == DEFAULT_FEATURE_KIND
 
 
+def _ulps(value: float, n: int) -> float:
+    for _ in range(n):
+        value = float(np.nextafter(value, np.inf))
+    return value
+
+
+def test_the_comparison_forgives_last_bits_and_names_a_real_difference(tmp_path):
+    """What the shipped-model test relies on, on the shipped model's own payloads."""
+    shipped = REPO / "sample_logs" / "model"
+    payload = load_joblib((shipped / "classifier.joblib").read_bytes())
+    var = payload["naive_bayes"]["var"][0][1]
+
+    nudged = copy.deepcopy(payload)
+    nudged["naive_bayes"]["var"][0][1] = _ulps(var, 4)
+    assert nudged["naive_bayes"]["var"][0][1] != var
+    assert differences(payload, nudged, FITTED) == []
+
+    moved = copy.deepcopy(payload)
+    moved["naive_bayes"]["var"][0][1] = var * (1 + 1e-3)
+    found = differences(payload, moved, FITTED)
+    assert len(found) == 1 and found[0].startswith("naive_bayes.var[0][1]: "), found
+
+    relabelled = copy.deepcopy(payload)
+    relabelled["labels"][3] = "failure" if payload["labels"][3] == SUCCESS else SUCCESS
+    assert [d.split(":")[0] for d in differences(payload, relabelled, FITTED)] == ["labels[3]"]
+
+    # p(success) is absolute: 1e-60 against 1e-61 is no difference, 0.5 against 0.5001 is.
+    p = payload["loo_p_success"]
+    tiny, half = copy.deepcopy(payload), copy.deepcopy(payload)
+    tiny["loo_p_success"] = [1e-61 if v < 1e-60 else v for v in p]
+    half["loo_p_success"] = [v + 10 * P_ATOL for v in p]
+    assert differences(payload, tiny, FITTED) == []
+    assert len(differences(payload, half, FITTED)) == len(p)
+
+    run = npz_payload((shipped / "demos" / "default" / "run.npz").read_bytes())
+    for delta, expect in ((_ulps(run["wrench"][5, 2], 3), []),
+                          (run["wrench"][5, 2] * (1 + 1e-3), ["wrench[5, 2]"])):
+        changed = {k: v.copy() for k, v in run.items()}
+        changed["wrench"][5, 2] = delta
+        assert [d.split(":")[0] for d in differences(run, changed, INGEST)] == expect
+
+    # Whole directories, the way the shipped-model test compares them: a model whose
+    # classifier moved in the last bits is the same model, one moved by 1e-3 is not
+    # (and the hashes in its manifest, which differ in both, are not what decides).
+    for value, expect in ((_ulps(var, 4), []), (var * (1 + 1e-3), ["classifier.joblib"])):
+        other = tmp_path / f"model-{len(expect)}"
+        shutil.copytree(shipped, other)
+        edited = copy.deepcopy(payload)
+        edited["naive_bayes"]["var"][0][1] = value
+        (other / "classifier.joblib").write_bytes(dump_joblib(edited))
+        assert (other / "classifier.joblib").read_bytes() != \
+            (shipped / "classifier.joblib").read_bytes()
+        found = _model_differences(shipped, other)
+        assert [d.split(":")[0] for d in found] == expect, found
+        if expect:
+            assert "naive_bayes.var[0][1]" in found[0]
+
+
+def test_pinned_logs_are_of_the_model_task_and_not_in_its_training_set():
+    trained_on = {entry["path"] for entry in
+                  load_joblib((REPO / "sample_logs/model/classifier.joblib").read_bytes())["logs"]}
+    assert len(trained_on) == len(read_labels(REPO / TRAINING_SET / "labels.csv")) == 20
+    assert all(p.startswith(f"{TRAINING_SET}/") for p in trained_on)
+    assert not set(GOLDEN_LOGS) & trained_on
+    assert all(log.startswith("sample_logs/screwing/") for log in GOLDEN_LOGS)
+    pinned = json.loads((GOLDEN / "sample_verdicts.json").read_text())
+    assert set(pinned) == set(GOLDEN_LOGS)
+    assert {r["label"] for r in pinned.values()} == {"success", "failure"}
+    assert {r["verdict"] for r in pinned.values()} == {"pass", "fail"}
+
+
+def _labels_of(logs: list[str]) -> dict[str, str]:
+    out = {}
+    for folder in sorted({str(Path(log).parent) for log in logs}):
+        for row in read_labels(REPO / folder / "labels.csv"):
+            out[f"{folder}/{Path(row.path).name}"] = row.label
+    return {log: out[log] for log in logs}
+
+
 def test_pinned_verdicts_of_sample_logs(monkeypatch):
+    """Verdicts exactly; p(success) within P_ATOL (absolute): pinned on another machine."""
     monkeypatch.chdir(REPO)
     assessor = load_assessor(Path("sample_logs/model"))
+    labels = _labels_of(GOLDEN_LOGS)
     actual = {}
     for result in assess_logs(assessor, GOLDEN_LOGS, jobs=1):
         assert not hasattr(result, "error"), result
-        actual[result.log] = {"verdict": result.verdict, "p_success": result.p_success}
+        actual[result.log] = {"label": labels[result.log], "verdict": result.verdict,
+                              "p_success": result.p_success}
     expected = _compare_or_update(GOLDEN / "sample_verdicts.json", actual)
-    assert {k: v["verdict"] for k, v in actual.items()} == \
-        {k: v["verdict"] for k, v in expected.items()}
+    assert {k: (v["label"], v["verdict"]) for k, v in actual.items()} == \
+        {k: (v["label"], v["verdict"]) for k, v in expected.items()}
     for log, record in expected.items():
-        assert actual[log]["p_success"] == pytest.approx(record["p_success"], abs=P_TOLERANCE), log
+        assert actual[log]["p_success"] == pytest.approx(record["p_success"], abs=P_ATOL), log
+        assert abs(record["p_success"] - 0.5) > 0.05, f"{log} is too near the threshold to pin"
 
 
 @pytest.fixture(scope="module")
