@@ -90,3 +90,23 @@ def test_documented_pictures_come_from_the_documented_commands(examples):
         assert _png_size(made) == _png_size(shipped) == (1920, 1080)
         assert f"]({target})" in (docs_tools.DOCS / "quickstart.md").read_text()
     shutil.rmtree(folder / "report", ignore_errors=True)
+
+
+def test_ci_runs_exactly_the_readme_test_command():
+    """What the README calls its test command (lint, types, tests) is what CI runs."""
+    import tomllib
+
+    root = docs_tools.ROOT
+    readme = (root / "README.md").read_text()
+    section = readme.split("Run the lint, type checks and tests", 1)[1]
+    command = re.search(r"```sh\n(.+?)\n```", section, re.S)
+    assert command is not None and "\n" not in command.group(1)
+    ci = [line for line in (root / ".ci" / "run").read_text().splitlines()
+          if line and not line.startswith(("#", "set ", "cd "))]
+    assert ci == [command.group(1)]
+    for step in ("ruff check mapcli tests", "mypy", "python -m pytest"):
+        assert f"&& {step}" in ci[0], step
+    # pytest exits 5 when it collects nothing: testpaths names the tests it must find.
+    options = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["pytest"]
+    assert options["ini_options"]["testpaths"] == ["tests"]
+    assert list((root / "tests").glob("test_*.py"))

@@ -53,6 +53,22 @@ FLOOR_DATASETS = [
     "sample_logs/round_snap_fit/dataset1", "sample_logs/tweeter_snap_fit/dataset1",
     "sample_logs/speaker_screwing/dataset1",
 ]
+# Rows where the method, less one run, does no better than always answering the commoner
+# label: not a floor (a floor below the majority-class rate would pin a bug). Kept by hand,
+# not regenerated, so the list cannot grow unseen; the test checks it is exactly the rows
+# whose pinned floor is below their majority rate.
+# Measured (accuracy / majority rate): the seed feature on screwing dataset3 (demos 0.425 /
+# 0.5, states 0.5 / 0.5) and square snap-fit (0.45 / 0.5); every kind on the tweeter
+# snap-fit, 13 of whose 15 runs are successes (paper 0.333, predictive 0.8, and the default
+# bhattacharyya 0.867, which only ties the majority rate, so less one run it is below it).
+KNOWN_BELOW_MAJORITY = frozenset({
+    "screwing/dataset3/demos/paper",
+    "screwing/dataset3/states/paper",
+    "square_snap_fit/dataset1/states/paper",
+    "tweeter_snap_fit/dataset1/states/bhattacharyya",
+    "tweeter_snap_fit/dataset1/states/paper",
+    "tweeter_snap_fit/dataset1/states/predictive",
+})
 
 
 def _compare_or_update(path: Path, actual: dict) -> dict:
@@ -179,16 +195,35 @@ def featurized():
     return [featurize(load_dataset(REPO / d), jobs=1) for d in FLOOR_DATASETS]
 
 
+def _majority_rate(score) -> float:
+    """The accuracy of always answering the commoner label of the runs a score assessed."""
+    return float(score.confusion.sum(axis=1).max()) / score.n
+
+
 def test_accuracy_floors_per_task_and_protocol(featurized):
+    """Each row's floor is its pinned accuracy less one run of the runs it assesses
+    (1/n: a borderline run that another machine's last bits flip), and a floor must
+    not be below the majority-class rate: such a row is listed, not pinned."""
     scores = evaluate(featurized, protocols=("states", "demos"), methods=FEATURE_KINDS)
-    actual = {f"{s.task}/{s.dataset}/{s.protocol}/{s.method}": round(s.accuracy, 4)
-              for s in scores}
-    floors = _compare_or_update(GOLDEN / "accuracy_floors.json", actual)
-    assert set(actual) == set(floors)
-    # Floors are today's measured values, less one run of the smallest split (1/20):
-    # deterministic here, with room for another BLAS's rounding on a borderline run.
-    below = {key: (actual[key], floor) for key, floor in floors.items()
-             if actual[key] < floor - 0.05 - 1e-9}
+    actual = {}
+    for s in scores:
+        slack = 1 / s.n  # states: leave-one-out over the n runs; demos: the n runs of the others
+        actual[f"{s.task}/{s.dataset}/{s.protocol}/{s.method}"] = {
+            "accuracy": round(s.accuracy, 4), "floor": round(s.accuracy - slack, 4),
+            "n": s.n, "majority": round(_majority_rate(s), 4)}
+    pinned = _compare_or_update(GOLDEN / "accuracy_floors.json", actual)
+    assert set(actual) == set(pinned)
+    assert {k: (v["n"], v["majority"]) for k, v in actual.items()} == \
+        {k: (v["n"], v["majority"]) for k, v in pinned.items()}  # labels: the same everywhere
+    for key, row in pinned.items():
+        assert row["floor"] == pytest.approx(row["accuracy"] - 1 / row["n"], abs=1e-4), key
+    below_majority = {k for k, v in pinned.items() if v["floor"] < v["majority"] - 1e-9}
+    assert below_majority == KNOWN_BELOW_MAJORITY, (
+        "rows whose floor is below the majority-class rate changed: "
+        f"new {sorted(below_majority - KNOWN_BELOW_MAJORITY)}, "
+        f"gone {sorted(KNOWN_BELOW_MAJORITY - below_majority)}")
+    below = {key: (actual[key]["accuracy"], row["floor"]) for key, row in pinned.items()
+             if key not in KNOWN_BELOW_MAJORITY and actual[key]["accuracy"] < row["floor"] - 1e-9}
     assert not below, f"accuracy below its floor (actual, floor): {below}"
 
 
