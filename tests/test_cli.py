@@ -88,6 +88,7 @@ def test_ingest_writes_npz_and_a_failure_writes_nothing(tmp_path, toy_dataset):
 
 
 def test_ingest_is_byte_reproducible(tmp_path, toy_dataset):
+    # Same bytes on one machine: both files are written here, by this test.
     for name in ("a", "b"):
         assert mapcli("ingest", toy_dataset / "rep_03.mcap", "-o",
                       tmp_path / f"{name}.npz").returncode == 0

@@ -6,9 +6,11 @@ Two distinguishable models are trained from one demo: **A** (all eight toy runs,
 ``predictive`` features) and **B** (four of them, ``paper`` features); they give the
 assessed logs other features and p(success), and one of them another verdict.
 "Equal models" means equal files, byte for byte, and equal manifests apart from their time stamps
-(``created``, ``updated``, ``fitted``, ``trained``). "Equal assess output" means
-equal ``--json`` lines apart from ``elapsed_s`` (and ``model``, the path given,
-when two model directories are compared).
+(``created``, ``updated``, ``fitted``, ``trained``): a promise on one machine only, and every
+model compared here is built in this session on this machine (across machines fitted numbers
+differ in their last bits; tests/test_regression.py compares those by value).
+"Equal assess output" means equal ``--json`` lines apart from ``elapsed_s`` (and
+``model``, the path given, when two model directories are compared).
 
 * readers racing writers: ``train`` and ``fit-demo`` replace the model again and
   again while ``assess`` processes (and a process reading the model in a tight
@@ -20,8 +22,8 @@ when two model directories are compared).
   cleans up and succeeds;
 * two ``train`` runs started together: one wins whole, the other is refused with
   one line and exit 2;
-* determinism: ingest npz, model files and assess output are the same bytes
-  across runs and across ``--jobs 1`` / ``--jobs 2``.
+* determinism on one machine: ingest npz, model files and assess output are the
+  same bytes across runs and across ``--jobs 1`` / ``--jobs 2``.
 """
 
 from __future__ import annotations
@@ -280,6 +282,7 @@ def test_assess_reads_the_old_or_the_new_model_while_writers_replace_it(
     B's, exactly; every read is one of the two classifiers, whole."""
     model = copy_model(models.model_a, tmp_path / "model")
     expected = models.expected
+    # Bytes identify A and B: the writers below refit them on this machine, in this test.
     classifiers = {sha256_bytes((m / "classifier.joblib").read_bytes()): name
                    for name, m in (("A", models.model_a), ("B", models.model_b))}
     writers = [models.train_b(),
@@ -487,7 +490,8 @@ def test_two_trains_at_once_one_wins_whole_the_other_is_refused(models: Models,
 
 def test_same_inputs_give_the_same_bytes_across_runs_and_jobs(models: Models) -> None:
     """ingest npz, the model's files (manifest without its time stamps) and assess --json
-    (without elapsed_s) from three runs of the same commands: --jobs 1, 2 and 1 again."""
+    (without elapsed_s) from three runs of the same commands: --jobs 1, 2 and 1 again.
+    Same bytes is a same-machine promise: all three runs are made here, in this session."""
     first, *others = models.runs
     assert [run.jobs for run in models.runs] == [1, 2, 1]
 

@@ -66,7 +66,7 @@ def test_assess_report_writes_one_picture_per_log(assessed):
 
 
 def test_assess_report_is_byte_reproducible(assessed, toy_model, toy_dataset, tmp_path):
-    _, pictures = assessed
+    _, pictures = assessed  # drawn in this session: same bytes is a same-machine promise
     again = mapcli("assess", "-m", toy_model, "-q", "--report", tmp_path,
                    toy_dataset / "rep_08.mcap")
     assert again.returncode == 1, again.stderr
