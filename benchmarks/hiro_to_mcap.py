@@ -65,6 +65,14 @@ Output (deterministic: the same input gives byte-identical files)::
 
 Each ``.mcap`` is the storage file of a rosbag2 bag written by the independent
 ``rosbags`` writer (``pip install rosbags``; in mapcli's ``test`` extra).
+
+Measured once (mapcli 0.1.0, ``evaluate --baselines``; dataset1 25 reps, 19 of them
+successes, dataset2 30 reps, 24 successes, so always-pass scores 76% / 80%):
+leave-one-out paper 72.0% / 90.0%, bhattacharyya 96.0% / 86.7%, predictive 92.0% /
+96.7%, envelope 100% / 100%, DTW 1-NN 100% / 96.7%; the trivial features score 100%
+on both, from the duration or the peak force alone. On this data the failures are
+told apart by the 2012/2016 differences, so it shows that mapcli runs on real logs,
+not how well it detects failed snaps.
 """
 
 from __future__ import annotations
