@@ -84,3 +84,20 @@ class LabelsError(MapcliError):
 
 class ModelError(MapcliError):
     """A model directory that is missing, damaged, stale or of another version."""
+
+
+class UnsafeModelFile(ModelError):
+    """A model file holding pickled objects other than model data: refused, never unpickled.
+
+    Args:
+        path: the file (inside its model directory).
+        detail: what in it is not model data (e.g. ``it names posix.system``).
+    """
+
+    def __init__(self, path: str | PathLike[str], detail: str | None = None) -> None:
+        self.file = str(path)
+        self.detail = detail
+        what = f" ({detail})" if detail else ""
+        super().__init__(f"{path} holds a pickled object that is not model data{what}; "
+                         "refusing to load it",
+                         hint="re-create the model with `mapcli fit-demo` and `mapcli train`")

@@ -8,8 +8,14 @@ Layout (default ``./mapcli-model``)::
     demos/<name>/wrench_model.joblib the six GPs' hyperparameters, input scaling, log likelihoods
     classifier.joblib                NB parameters, training features, labels, log paths and hashes
 
-joblib files are pickles: **load only model directories you trust.** The
-joblib payloads hold plain dicts, lists and floats only, never mapcli objects.
+Loading a model directory never executes code from it. The joblib files hold
+model data only (dicts, lists, strings, numbers, numpy arrays of numbers),
+:func:`dump_joblib` refuses to write anything else, and :func:`load_joblib`
+reads them with a restricted unpickler (:mod:`mapcli.safe_joblib`) that names,
+calls and builds nothing else: a file that does raises
+:class:`~mapcli.errors.UnsafeModelFile` before anything in it runs. The hashes
+in the manifest catch damage; the restricted loader holds even when a file
+and its hash were both replaced.
 
 Writes are atomic: a new version of the whole directory is built in a sibling
 temporary directory and swapped in with one ``renameat2(RENAME_EXCHANGE)``
@@ -30,7 +36,6 @@ import errno
 import fcntl
 import glob
 import hashlib
-import io
 import json
 import os
 import shutil
@@ -43,7 +48,7 @@ from pathlib import Path
 from typing import Any
 
 from mapcli import __version__
-from mapcli.errors import ModelError
+from mapcli.errors import ModelError, UnsafeModelFile
 
 MODEL_FORMAT = "mapcli-model"
 MODEL_FORMAT_VERSION = 1
@@ -63,18 +68,34 @@ def sha256_bytes(data: bytes) -> str:
 
 
 def dump_joblib(payload: Any) -> bytes:
-    """Serialise a plain payload (dicts, lists, floats, numpy arrays) with joblib."""
-    import joblib
+    """Serialise model data (see :mod:`mapcli.safe_joblib`) with joblib.
 
-    buffer = io.BytesIO()
-    joblib.dump(payload, buffer)
-    return buffer.getvalue()
+    Raises:
+        TypeError: the payload holds anything else (a bug: the loader would refuse it).
+    """
+    from mapcli import safe_joblib
+
+    return safe_joblib.dump(payload)
 
 
-def load_joblib(data: bytes) -> Any:
-    import joblib
+def load_joblib(data: bytes, path: str | os.PathLike[str] | None = None) -> Any:
+    """Load what :func:`dump_joblib` wrote, executing nothing from ``data``.
 
-    return joblib.load(io.BytesIO(data))
+    Args:
+        data: the file's bytes.
+        path: the file, for the error message.
+
+    Raises:
+        UnsafeModelFile: ``data`` holds anything but model data.
+        Exception: a damaged pickle, as from joblib (callers report it).
+    """
+    from mapcli import safe_joblib
+
+    try:
+        return safe_joblib.load(data)
+    except safe_joblib.NotModelData as exc:
+        raise UnsafeModelFile(path if path is not None else "a joblib file", str(exc)
+                              ) from None
 
 
 @dataclass(frozen=True)

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from mapcli.errors import MapcliError, ModelError, UsageError
+from mapcli.errors import MapcliError, ModelError, UnsafeModelFile, UsageError
 from mapcli.labels import FAILURE, SUCCESS
 from mapcli.wrench_models import AXES, WrenchModel, cholesky, kernel_matrix
 
@@ -147,12 +147,14 @@ def training_set(model_dir: str | os.PathLike[str]) -> TrainingSet:
         raise ModelError("model has no classifier yet", path=snapshot.path,
                          hint="run `mapcli train` first")
     try:
-        payload = load_joblib(snapshot.files[CLASSIFIER_FILE])
+        payload = load_joblib(snapshot.files[CLASSIFIER_FILE], snapshot.path / CLASSIFIER_FILE)
         features = np.asarray(payload["features"], dtype=float)
         labels = tuple(str(label) for label in payload["labels"])
         logs = tuple(str(entry.get("path", "")) for entry in payload.get("logs", []))
         loo = np.asarray(payload.get("loo_p_success", [np.nan] * len(labels)), dtype=float)
         kind = str(payload["feature_kind"])
+    except UnsafeModelFile:
+        raise
     except Exception as exc:
         raise ModelError(f"the classifier's training data cannot be read "
                          f"({type(exc).__name__})", path=snapshot.path,

@@ -24,7 +24,7 @@ import numpy as np
 from mapcli import __version__
 from mapcli.alignment import align_run
 from mapcli.classifier import NaiveBayes
-from mapcli.errors import LabelsError, MapcliError, ModelError, UsageError
+from mapcli.errors import LabelsError, MapcliError, ModelError, UnsafeModelFile, UsageError
 from mapcli.features import DEFAULT_FEATURE_KIND, FEATURE_KINDS, similarity_features
 from mapcli.labels import FAILURE, SUCCESS, LabelledLog
 from mapcli.model_store import (
@@ -144,7 +144,7 @@ def load_demo(snapshot: ModelSnapshot, name: str) -> Demo:
     run_rel, model_rel = demo_files(name)
     try:
         run = run_from_bytes(snapshot.files[run_rel], snapshot.path / run_rel)
-        payload = load_joblib(snapshot.files[model_rel])
+        payload = load_joblib(snapshot.files[model_rel], snapshot.path / model_rel)
         model = _wrench_model_from_payload(payload, run)
         settings = IngestSettings.from_dict(snapshot.demos[name].get("ingest") or {})
     except MapcliError:
@@ -478,9 +478,11 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
         raise ModelError(f"demo {name!r} was re-fitted after the classifier was trained",
                          path=snapshot.path, hint=retrain)
     try:
-        payload = load_joblib(snapshot.files[CLASSIFIER_FILE])
+        payload = load_joblib(snapshot.files[CLASSIFIER_FILE], snapshot.path / CLASSIFIER_FILE)
         classifier = NaiveBayes.from_dict(payload["naive_bayes"])
         kind = str(payload["feature_kind"])
+    except UnsafeModelFile:
+        raise
     except Exception as exc:
         raise ModelError(f"classifier cannot be loaded ({type(exc).__name__})",
                          path=snapshot.path, hint=retrain) from None
