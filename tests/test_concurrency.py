@@ -244,19 +244,19 @@ def which(state: dict[str, Any], known: dict[str, dict[str, Any]]) -> str:
 # --------------------------------------------------------------------------- readers vs writers
 
 HAMMER = """
-import json, sys, time
+import json, os, sys, time
 from mapcli import model_store
 from mapcli.errors import MapcliError
-path, seconds, allowed = sys.argv[1], float(sys.argv[2]), json.loads(sys.argv[3])
+path, stop, allowed = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
 attempts = [0]
 read_once = model_store._read_once
 def counting(directory):
     attempts[0] += 1
     return read_once(directory)
 model_store._read_once = counting
-end = time.monotonic() + seconds
+end = time.monotonic() + 600  # a cap; the test creates `stop` when its writers are done
 reads, seen, bad = 0, {}, []
-while time.monotonic() < end:
+while time.monotonic() < end and not os.path.exists(stop):
     try:
         snapshot = model_store.read_model(path)
     except MapcliError as error:
@@ -291,8 +291,11 @@ def test_assess_reads_the_old_or_the_new_model_while_writers_replace_it(
                models.train_a(),
                ("fit-demo", models.dataset / "rep_04.mcap", "--name", "aux", "-m", "model",
                 "--samples", SAMPLES, "-j", 1)]
+    # Writers run for READ_SECONDS and at least one whole cycle (however slow the machine);
+    # the readers run as long as the writers do.
     deadline = time.monotonic() + READ_SECONDS
-    hammer = subprocess.Popen([sys.executable, "-c", HAMMER, str(model), str(READ_SECONDS),
+    stop = tmp_path.parent / f"{tmp_path.name}.stop"
+    hammer = subprocess.Popen([sys.executable, "-c", HAMMER, str(model), str(stop),
                                json.dumps(classifiers)], stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True)
     seen: Counter[str] = Counter()
@@ -301,7 +304,7 @@ def test_assess_reads_the_old_or_the_new_model_while_writers_replace_it(
 
     def write_loop() -> None:
         i = 0
-        while time.monotonic() < deadline and not failures:
+        while (time.monotonic() < deadline or i < len(writers)) and not failures:
             result = mapcli(*writers[i % len(writers)], cwd=tmp_path)
             if result.returncode != 0:
                 failures.append(f"writer {writers[i % len(writers)][:2]}: {result.stderr}")
@@ -309,7 +312,7 @@ def test_assess_reads_the_old_or_the_new_model_while_writers_replace_it(
             i += 1
 
     def read_loop() -> None:
-        while time.monotonic() < deadline and not failures:
+        while writer.is_alive() and not failures:
             result = mapcli(*models.assess(), cwd=tmp_path)
             got = records(result.stdout, keep_model=False) if result.stdout else []
             names = [name for name, lines in expected.items() if got == lines]
@@ -320,12 +323,13 @@ def test_assess_reads_the_old_or_the_new_model_while_writers_replace_it(
                 return
             seen[names[0]] += 1
 
-    threads = [threading.Thread(target=write_loop)] + [threading.Thread(target=read_loop)
-                                                       for _ in range(2)]
+    writer = threading.Thread(target=write_loop)
+    threads = [writer] + [threading.Thread(target=read_loop) for _ in range(2)]
     for thread in threads:
         thread.start()
     for thread in threads:
         thread.join()
+    stop.touch()
     out, err = hammer.communicate(timeout=60)
     assert not failures, failures
     assert hammer.returncode == 0, err
