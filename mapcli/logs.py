@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import hashlib
 import io
-import json
 import os
 import struct
 import zlib
@@ -53,7 +52,6 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from mapcli.errors import LogError, StreamError, TruncatedLogError, UsageError
 from mapcli.fixed_cdr import accelerate
 from mapcli.messages import (
-    NO_SHAPE,
     DecoderUnavailable,
     Getter,
     SchemaUnusable,
@@ -62,7 +60,8 @@ from mapcli.messages import (
     can_decode,
     make_decoder,
     pose_getter,
-    shape_from_json_message,
+    recognised,
+    shape_from_json_messages,
     shape_from_schema,
     stamp_getter,
     wrench_getter,
@@ -72,6 +71,7 @@ MCAP_MAGIC = b"\x89MCAP0\r\n"
 GOAL_WORDS = ("goal", "target")
 TIME_BASES = ("header", "log")
 MIN_RECOVERED = 2  # messages per stream a recovered log must keep
+SNIFF_MESSAGES = 5  # messages decoded to classify a JSON channel whose schema says nothing
 QUATERNION_EPS = 1e-9
 MAX_ABS_VALUE = 1e9  # |N|, |N·m|, |m| or quaternion component: beyond it a value is corrupt
 # A chunk claiming more than this many uncompressed bytes is corrupt: writers cut chunks
@@ -141,6 +141,7 @@ class ChannelSummary:
     has_pose: bool
     has_stamp: bool
     decodable: bool
+    by_content: bool = False  # a JSON channel classified by its first messages, not its schema
 
     @property
     def goal_named(self) -> bool:
@@ -152,6 +153,14 @@ class ChannelSummary:
         kinds = (["wrench"] if self.has_wrench else []) + (
             [("goal" if self.goal_named else "pose")] if self.has_pose else [])
         return "+".join(kinds) or "other"
+
+    @property
+    def silent_schema(self) -> str:
+        """Why a ``by_content`` channel was classified by its messages."""
+        if self.schema_encoding == "jsonschema":
+            return "its jsonschema lists no fields"
+        return "it has no schema" if not self.schema_encoding else (
+            f"its {self.schema_encoding} schema is not a jsonschema")
 
     @property
     def label(self) -> str:
@@ -291,7 +300,8 @@ class _Catalogue:
     end_ns: int | None = None
     message_count: int = 0
     metadata: list[Metadata] = field(default_factory=list)
-    samples: dict[int, bytes] = field(default_factory=dict)  # first message of JSON channels
+    # the first SNIFF_MESSAGES messages of JSON channels whose schema says nothing
+    samples: dict[int, list[bytes]] = field(default_factory=dict)
     indexed: bool = False  # messages can be read by topic through the summary
     chunk_indexes: list[ChunkIndex] = field(default_factory=list)
     damage: str | None = None
@@ -380,18 +390,33 @@ def _from_summary(f: IO[bytes], size: int, notes: list[str]) -> _Catalogue | Non
         chunk_indexes=list(summary.chunk_indexes))
     if any(ch.schema_id and ch.schema_id not in cat.schemas for ch in cat.channels.values()):
         return None
-    wanted = {cid: ch.topic for cid, ch in cat.channels.items()
+    wanted = {cid for cid, ch in cat.channels.items()
               if ch.message_encoding == "json" and cat.counts[cid]
               and shape_from_schema("json", cat.schema(ch)) is None}
     if wanted:
         try:
-            for message in _guarded(_indexed_messages(f, size, cat, set(wanted))):
-                cat.samples.setdefault(message.channel_id, message.data)
-                if wanted.keys() <= cat.samples.keys():
-                    break
+            left = set(wanted)
+            for message in _guarded(_indexed_messages(f, size, cat, wanted)):
+                cid = message.channel_id
+                if cid in left and _sample(cat, cid, message.data):
+                    left.discard(cid)
+                    if not left:
+                        break
         except _Damage:
             return None
     return cat
+
+
+def _sample(cat: _Catalogue, cid: int, data: bytes) -> bool:
+    """Keeps one more message of a JSON channel to classify; True when it has enough.
+
+    Enough: :data:`SNIFF_MESSAGES` messages, all of the channel's, or one that
+    shows a wrench or a pose (the usual case: one message decoded).
+    """
+    kept = cat.samples.setdefault(cid, [])
+    kept.append(data)
+    return (len(kept) >= min(SNIFF_MESSAGES, cat.counts.get(cid, SNIFF_MESSAGES))
+            or recognised(shape_from_json_messages(kept[-1:])))
 
 
 def _indexed_messages(f: IO[bytes], size: int, cat: _Catalogue,
@@ -534,9 +559,9 @@ def _scan(f: IO[bytes], size: int, plans: dict[int, _Plan] | None = None) -> _Ca
                     plan = plans.get(cid)
                     if plan is not None:
                         plan.take(record)
-                elif cid not in cat.samples and cid in cat.channels and (
-                        cat.channels[cid].message_encoding == "json"):
-                    cat.samples[cid] = record.data
+                elif len(cat.samples.get(cid, ())) < SNIFF_MESSAGES and (
+                        cid in cat.channels and cat.channels[cid].message_encoding == "json"):
+                    cat.samples.setdefault(cid, []).append(record.data)
             elif isinstance(record, Channel):
                 cat.channels[record.id] = record
                 cat.counts.setdefault(record.id, 0)
@@ -592,15 +617,12 @@ def _catalogue(f: IO[bytes], size: int) -> _Catalogue:
 def _channel_summaries(cat: _Catalogue) -> tuple[list[ChannelSummary], dict[int, Shape]]:
     """Per-topic summaries (first channel's schema) and each channel's shape."""
     shapes: dict[int, Shape] = {}
+    sniffed: set[int] = set()  # classified by their messages: the schema says nothing
     for cid, channel in cat.channels.items():
         shape = shape_from_schema(channel.message_encoding, cat.schema(channel))
         if shape is None:
-            shape = NO_SHAPE
-            if cid in cat.samples:
-                try:
-                    shape = shape_from_json_message(json.loads(cat.samples[cid]))
-                except (ValueError, RecursionError):
-                    shape = NO_SHAPE
+            shape = shape_from_json_messages(cat.samples.get(cid, []))
+            sniffed.add(cid)
         shapes[cid] = shape
     duration_s = _duration_s(cat)
     by_topic: dict[str, list[int]] = {}
@@ -624,6 +646,7 @@ def _channel_summaries(cat: _Catalogue) -> tuple[list[ChannelSummary], dict[int,
             has_stamp=shape.stamp is not None,
             decodable=can_decode(first.message_encoding,
                                  "" if schema is None else schema.encoding),
+            by_content=cids[0] in sniffed,
         ))
     return summaries, shapes
 
@@ -664,7 +687,12 @@ def _pick(role: str, channels: Sequence[ChannelSummary], *, path: Path, flag: st
                         "use a ROS 2 (cdr), ROS 1 (ros1) or JSON topic")
         if not fits(chosen):
             shape = "wrench (force/torque)" if role == "wrench" else "pose"
-            return fail(f"{option} {flag}: {chosen.label} carries no {shape} "
+            judged = ""
+            if chosen.by_content:  # say why: the user may trust the content over the schema
+                judged = (f" ({chosen.silent_schema}; judged by its first "
+                          f"{min(chosen.count, SNIFF_MESSAGES)} messages)" if chosen.count else
+                          f" ({chosen.silent_schema} and no messages)")
+            return fail(f"{option} {flag}: {chosen.label} carries no {shape}{judged} "
                         f"({role} streams: {_listing(candidates)})",
                         "pass one of the listed topics")
         return Pick(role, flag, option)
@@ -681,7 +709,8 @@ def _pick(role: str, channels: Sequence[ChannelSummary], *, path: Path, flag: st
         if role == "goal":
             word = next(w for w in GOAL_WORDS if w in only.topic.lower())
             return Pick(role, only.topic, f"name contains '{word}'")
-        return Pick(role, only.topic, f"only {role}-shaped channel{skipped}")
+        how = f", by its messages: {only.silent_schema}" if only.by_content else ""
+        return Pick(role, only.topic, f"only {role}-shaped channel{skipped}{how}")
     own = [c for c in candidates if dedicated(c)]
     if len(own) == 1:
         others = ", ".join(c.topic for c in candidates if c is not own[0])

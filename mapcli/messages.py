@@ -2,8 +2,11 @@
 
 A channel is classified from its schema alone, without decoding it: the
 top-level field lines of a ``ros2msg``/``ros1msg`` definition (e.g.
-``geometry_msgs/Wrench wrench``, ``std_msgs/Header header``), the properties of
-a ``jsonschema``, or, for schemaless JSON only, the keys of one decoded message.
+``geometry_msgs/Wrench wrench``, ``std_msgs/Header header``), or the properties
+of a ``jsonschema``. A JSON channel whose schema says nothing (none, not a
+jsonschema, or one listing no properties, such as ``{"type": "object"}``) is
+classified by the keys of its first few decoded messages
+(:func:`shape_from_json_messages`).
 The result is a :class:`Shape`: attribute (or key) paths to the wrench, the
 pose and the stamp, from which :func:`wrench_getter`, :func:`pose_getter` and
 :func:`stamp_getter` build fast per-channel extractors.
@@ -17,7 +20,7 @@ from __future__ import annotations
 import io
 import json
 import re
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from contextlib import redirect_stderr
 from dataclasses import dataclass
 from operator import attrgetter
@@ -270,25 +273,53 @@ def shape_from_json_message(message: Any) -> Shape:
     return _json_shape(message, _message_children)
 
 
+def recognised(shape: Shape) -> bool:
+    """Whether ``shape`` carries a wrench or a pose."""
+    return shape.wrench is not None or shape.pose is not None
+
+
+def shape_from_json_messages(messages: Sequence[bytes]) -> Shape:
+    """Shape of a JSON channel whose schema says nothing, from its first messages.
+
+    The first message that decodes to a recognised shape decides (a first
+    message that is empty or a status line does not hide the stream); none:
+    :data:`NO_SHAPE`. Messages that are not JSON are skipped here; reading the
+    channel reports them.
+    """
+    for data in messages:
+        try:
+            shape = shape_from_json_message(json.loads(data))
+        except (ValueError, RecursionError):
+            continue
+        if recognised(shape):
+            return shape
+    return NO_SHAPE
+
+
 # --------------------------------------------------------------------------- classification
 
 
 def shape_from_schema(message_encoding: str, schema: Schema | None) -> Shape | None:
     """The shape of a channel's messages, read from its schema only.
 
-    Returns None when only a message can tell (JSON without a usable
-    jsonschema); :data:`NO_SHAPE` when the channel carries nothing recognised.
+    Returns None when only the messages can tell (JSON whose schema says
+    nothing: none, not a jsonschema, unparsable, or listing no properties at
+    its root, as ``{"type": "object"}``); :data:`NO_SHAPE` when the channel
+    carries nothing recognised.
     """
     if message_encoding == "json":
         if schema is None or schema.encoding != "jsonschema":
             return None
         try:
             root = json.loads(schema.data)
-        except (ValueError, UnicodeDecodeError):
+        except (ValueError, UnicodeDecodeError, RecursionError):
             return None
         if not isinstance(root, Mapping):
             return None
-        return _json_shape(root, _schema_children(root))
+        children = _schema_children(root)
+        if not children(root):  # {"type": "object"}: a schema in name only
+            return None
+        return _json_shape(root, children)
     if schema is None:
         return NO_SHAPE
     definitions: dict[str, list[tuple[str, str]]] = {}
