@@ -96,7 +96,8 @@ class Stream:
         values: ndarray of shape (n, 6) ``Fx Fy Fz Tx Ty Tz`` for a wrench
             stream, (n, 7) ``x y z qx qy qz qw`` for a pose stream.
         time_base: ``"header"`` (header stamps) or ``"log"`` (log time).
-        raw_count: messages read before dropping duplicates.
+        raw_count: messages read, before dropping duplicates (and with ``recover``
+            non-finite messages).
     """
 
     topic: str
@@ -886,15 +887,58 @@ def _truncated(path: Path, cat: _Catalogue, extra: str = "", *, recover: bool) -
     return TruncatedLogError(message, readable=cat.message_count, path=path, hint=hint)
 
 
+MAX_NONFINITE_RUN = 3
+"""Consecutive non-finite messages ``--recover`` may drop from a wrench or pose stream."""
+MAX_NONFINITE_FRACTION = 0.05
+"""Share of a stream's messages ``--recover`` may drop as non-finite."""
+
+
+def _longest_run(mask: np.ndarray) -> tuple[int, int]:
+    """(length, first index) of the longest run of True in a bool (n,) array."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    longest = int(np.argmax(ends - starts))
+    return int(ends[longest] - starts[longest]), int(starts[longest])
+
+
+def _drop_non_finite(t: np.ndarray, values: np.ndarray, role: str, topic: str, path: Path,
+                     warnings: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """``--recover``: drops isolated non-finite messages, with a warning counting them.
+
+    Raises:
+        StreamError: more than MAX_NONFINITE_RUN in a row, or more than
+            MAX_NONFINITE_FRACTION of the stream: that is a broken sensor, not a glitch.
+    """
+    bad = ~np.isfinite(values).all(axis=1)
+    if not bad.any():
+        return t, values
+    n, count = len(values), int(bad.sum())
+    longest, first = _longest_run(bad)
+    if longest > MAX_NONFINITE_RUN or count > MAX_NONFINITE_FRACTION * n:
+        raise StreamError(
+            f"{count} of {n} messages on {role} topic {topic} hold non-finite values (NaN or "
+            f"inf), {longest} in a row from message {first + 1}: too many to drop (--recover "
+            f"drops at most {MAX_NONFINITE_RUN} in a row and {MAX_NONFINITE_FRACTION:.0%} of "
+            "a stream)", path=path, hint="repair the log or record it again")
+    shown = ", ".join(str(i + 1) for i in np.flatnonzero(bad)[:_LISTED])
+    more = f" and {count - _LISTED} more" if count > _LISTED else ""
+    warnings.append(f"dropped {count} non-finite {role} samples of {n} on {topic} "
+                    f"(messages {shown}{more}; --recover)")
+    return t[~bad], values[~bad]
+
+
 def _check(values: np.ndarray, role: str, topic: str, path: Path) -> None:
     n = len(values)
     bad = ~np.isfinite(values).all(axis=1)
     if bad.any():
+        recover = "" if role == "goal" else (
+            f" (--recover drops isolated ones: at most {MAX_NONFINITE_RUN} in a row, "
+            f"{MAX_NONFINITE_FRACTION:.0%} of the stream)")
         raise StreamError(f"{int(bad.sum())} of {n} messages on {role} topic {topic} hold "
                           f"non-finite values (NaN or inf), the first is message "
                           f"{int(np.argmax(bad)) + 1}", path=path,
                           hint="repair the log or record it again; mapcli does not drop "
-                          "samples silently")
+                          f"samples silently{recover}")
     huge = (np.abs(values) > MAX_ABS_VALUE).any(axis=1)
     if huge.any():  # physically impossible; their squares would overflow the GP fits
         raise StreamError(f"{int(huge.sum())} of {n} messages on {role} topic {topic} hold "
@@ -917,12 +961,16 @@ def _arrays(sink: _Sink, base: str) -> tuple[np.ndarray, np.ndarray]:
     return t, values
 
 
-def _stream(sink: _Sink, base: str, path: Path, warnings: list[str]) -> Stream:
+def _stream(sink: _Sink, base: str, path: Path, warnings: list[str], *,
+            recover: bool = False) -> Stream:
     t, values = _arrays(sink, base)
-    n = len(t)
-    if n == 0:
+    read = len(t)
+    if read == 0:
         raise StreamError(f"{sink.role} topic {sink.info.topic} has no messages", path=path,
                           hint=f"pass --{sink.role}-topic to use another topic")
+    if recover:
+        t, values = _drop_non_finite(t, values, sink.role, sink.info.topic, path, warnings)
+    n = len(t)
     _check(values, sink.role, sink.info.topic, path)
     if n > 1 and t.min() == t.max():
         raise StreamError(f"all {n} messages on {sink.role} topic {sink.info.topic} have the "
@@ -954,7 +1002,7 @@ def _stream(sink: _Sink, base: str, path: Path, warnings: list[str]) -> Stream:
                         "with another message of different values; both are kept")
     return Stream(topic=sink.info.topic, schema_name=sink.info.schema_name,
                   message_encoding=sink.info.message_encoding, t_ns=t,
-                  values=values, time_base=base, raw_count=n)
+                  values=values, time_base=base, raw_count=read)
 
 
 CLOCK_DISAGREEMENT_S = 0.1
@@ -1042,7 +1090,8 @@ def read_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None,
         wrench_topic, pose_topic, goal_topic: override the choice by shape.
         time_base: None (header stamps when both streams have them, else log
             time), ``"header"`` or ``"log"``.
-        recover: return the readable part of a damaged log instead of raising.
+        recover: return the readable part of a damaged log instead of raising,
+            and drop isolated non-finite wrench and pose messages (with a warning).
 
     Raises:
         LogError: the file is missing, not MCAP, damaged (TruncatedLogError) or
@@ -1086,8 +1135,8 @@ def read_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None,
         warnings.append(f"damaged log ({cat.damage}); recovered the first "
                         f"{cat.message_count} readable messages")
     base = _time_base(sinks, time_base, mcap_path, warnings)
-    wrench = _stream(sinks["wrench"], base, mcap_path, warnings)
-    pose = _stream(sinks["pose"], base, mcap_path, warnings)
+    wrench = _stream(sinks["wrench"], base, mcap_path, warnings, recover=recover)
+    pose = _stream(sinks["pose"], base, mcap_path, warnings, recover=recover)
 
     goal, goal_source, goal_from = None, "none", None
     if "goal" in sinks:

@@ -35,6 +35,13 @@ RUN_FORMAT_VERSION = 1
 DEFAULT_SAMPLES = 100
 """Default number of time steps per run (the seed's runs had 79 to 204)."""
 MIN_SAMPLES = 10
+"""Fewest steps of a run, and fewest messages of each stream inside its window."""
+GAP_PERIODS = 5
+"""A hole in a stream longer than this many of its median periods gets a warning..."""
+GAP_FLOOR_S = 0.05
+"""...if it is also longer than this (recorder hiccups of a fast stream stay quiet)."""
+MAX_GAP_FRACTION = 0.5
+"""A hole longer than this share of the run is an error: most of it would be made up."""
 
 
 @dataclass(frozen=True)
@@ -141,8 +148,13 @@ def normalize_streams(streams: Any, *, samples: int = DEFAULT_SAMPLES,
         samples: number of uniform time steps N over the pose/wrench overlap.
         goal: (7,) explicit goal pose; overrides the log's own goal.
 
+    Warns (in ``meta["warnings"]``) of a gap in a stream (:data:`GAP_PERIODS`,
+    :data:`GAP_FLOOR_S`) and of a stream with fewer messages in the window
+    than ``samples`` (the run is stretched by interpolation).
+
     Raises:
-        RunError: no time overlap, fewer than ``MIN_SAMPLES`` messages in it.
+        RunError: no time overlap, fewer than ``MIN_SAMPLES`` messages of a
+            stream in it, a gap longer than :data:`MAX_GAP_FRACTION` of it.
     """
     path = streams.path
     if samples < MIN_SAMPLES:
@@ -171,6 +183,17 @@ def normalize_streams(streams: Any, *, samples: int = DEFAULT_SAMPLES,
             path=path,
             hint="record a longer run or check --time-base",
         )
+    for role, stream in (("wrench", wrench), ("pose", pose)):
+        gap = _gap_warning(role, stream, start_ns, end_ns, path)
+        if gap is not None:
+            warnings.append(gap)
+    fewest = min(in_w, in_p)
+    if fewest < samples:
+        which = " and ".join(f"{n} {role}" for n, role in ((in_w, "wrench"), (in_p, "pose"))
+                             if n < samples)
+        warnings.append(
+            f"the run has {which} samples, fewer than its {samples} steps (--samples): it is "
+            f"stretched by interpolation; record at a higher rate or use --samples {fewest}")
 
     if goal is not None:
         goal_pose, goal_source = np.asarray(goal, dtype=float), "flag"
@@ -209,6 +232,45 @@ def normalize_streams(streams: Any, *, samples: int = DEFAULT_SAMPLES,
         "warnings": warnings,
     }
     return Run(centres, rel_position, rel_orientation, wrench_steps, meta)
+
+
+def _gap_warning(role: str, stream: Any, start_ns: int, end_ns: int,
+                 path: str | os.PathLike[str]) -> str | None:
+    """A warning naming the longest hole in ``stream`` inside the window, or None.
+
+    A hole is an interval between consecutive messages, clipped to the window,
+    longer than ``max(GAP_PERIODS * median period, GAP_FLOOR_S)``.
+
+    Raises:
+        RunError: the hole is longer than ``MAX_GAP_FRACTION`` of the window.
+    """
+    t = np.asarray(stream.t_ns, dtype=np.int64)
+    steps = np.diff(t)
+    periods = steps[steps > 0]
+    if len(periods) == 0:
+        return None
+    median = float(np.median(periods))
+    limit = max(GAP_PERIODS * median, GAP_FLOOR_S * 1e9)
+    lo = np.maximum(t[:-1], start_ns)
+    hi = np.minimum(t[1:], end_ns)
+    holes = np.flatnonzero(hi - lo > limit)
+    if len(holes) == 0:
+        return None
+    widest = holes[np.argmax((hi - lo)[holes])]
+    length = (hi[widest] - lo[widest]) * 1e-9
+    duration = (end_ns - start_ns) * 1e-9
+    where = (f"a {length:.3f} s gap at {(lo[widest] - start_ns) * 1e-9:.3f}-"
+             f"{(hi[widest] - start_ns) * 1e-9:.3f} s of the {duration:.3f} s run (median "
+             f"period {median * 1e-6:.3g} ms)")
+    if length > MAX_GAP_FRACTION * duration:
+        raise RunError(f"{role} stream {stream.topic} has {where}: more than "
+                       f"{MAX_GAP_FRACTION:.0%} of the run would be made up by interpolation",
+                       path=path, hint=f"check the {role} sensor and the recorder, and record "
+                       "the run again")
+    others = f"; {len(holes)} gaps longer than {limit * 1e-6:.3g} ms in all" if (
+        len(holes) > 1) else ""
+    return (f"{role} stream {stream.topic} has {where}{others}: its values there are "
+            "interpolated")
 
 
 def _stream_meta(stream: Any, start_ns: int, end_ns: int) -> dict[str, Any]:

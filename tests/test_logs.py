@@ -436,7 +436,8 @@ def test_non_finite_values_are_refused(tmp_path: Path, demo: Arrays) -> None:
     assert str(error.value) == (
         f"{path}: 2 of 200 messages on wrench topic /ft_sensor/wrench hold non-finite values "
         "(NaN or inf), the first is message 11; repair the log or record it again; mapcli does "
-        "not drop samples silently")
+        "not drop samples silently (--recover drops isolated ones: at most 3 in a row, 5% of "
+        "the stream)")
     pose = demo.pose.copy()
     pose[3, 0] = -np.inf
     path = write_json_log(tmp_path / "json.mcap", **{**demo.kwargs(), "pose": pose})
