@@ -149,7 +149,8 @@ AssessJobs = Annotated[int | None, typer.Option(
     "--jobs", "-j", help="Parallel GP fits over the six axes; with 8 or more logs, one "
     "worker process per job instead (default: all cores).")]
 Recover = Annotated[bool, typer.Option(
-    help="Use what can be read of a damaged (e.g. truncated) log, flagged as recovered.")]
+    help="Use what can be read of a damaged (e.g. truncated) log, flagged as recovered; "
+    "drop isolated NaN/inf samples, with a warning.")]
 
 
 def _check_time_base(time_base: str | None) -> None:

@@ -915,14 +915,17 @@ def _drop_non_finite(t: np.ndarray, values: np.ndarray, role: str, topic: str, p
     n, count = len(values), int(bad.sum())
     longest, first = _longest_run(bad)
     if longest > MAX_NONFINITE_RUN or count > MAX_NONFINITE_FRACTION * n:
+        which = (f"{longest} in a row from message {first + 1}" if longest > MAX_NONFINITE_RUN
+                 else f"{count / n:.1%} of the stream")
         raise StreamError(
             f"{count} of {n} messages on {role} topic {topic} hold non-finite values (NaN or "
-            f"inf), {longest} in a row from message {first + 1}: too many to drop (--recover "
-            f"drops at most {MAX_NONFINITE_RUN} in a row and {MAX_NONFINITE_FRACTION:.0%} of "
-            "a stream)", path=path, hint="repair the log or record it again")
+            f"inf), {which}: too many to drop (--recover drops at most {MAX_NONFINITE_RUN} in "
+            f"a row and {MAX_NONFINITE_FRACTION:.0%} of a stream)", path=path,
+            hint="repair the log or record it again")
     shown = ", ".join(str(i + 1) for i in np.flatnonzero(bad)[:_LISTED])
     more = f" and {count - _LISTED} more" if count > _LISTED else ""
-    warnings.append(f"dropped {count} non-finite {role} samples of {n} on {topic} "
+    warnings.append(f"dropped {count} non-finite {role} sample{'s' if count > 1 else ''} of "
+                    f"{n} on {topic} "
                     f"(messages {shown}{more}; --recover)")
     return t[~bad], values[~bad]
 

@@ -20,6 +20,7 @@ from writers import (
     RawChannel,
     json_channel,
     json_pose,
+    json_schema_of,
     json_wrench,
     make_arrays,
     write_channels_log,
@@ -39,7 +40,12 @@ from mapcli.logs import (
     resolve_log_path,
     select_topics,
 )
-from mapcli.messages import parse_definitions, shape_from_schema
+from mapcli.messages import (
+    NO_SHAPE,
+    parse_definitions,
+    shape_from_json_messages,
+    shape_from_schema,
+)
 
 OFFSET_NS = 2_500_000_000
 
@@ -445,6 +451,25 @@ def test_non_finite_values_are_refused(tmp_path: Path, demo: Arrays) -> None:
         read_log(path)
 
 
+def test_recover_drops_isolated_non_finite_pose_messages(tmp_path: Path, demo: Arrays) -> None:
+    pose = demo.pose.copy()
+    pose[3, 4] = np.inf  # 1 of 20: 5 %, the most --recover drops
+    path = write_json_log(tmp_path / "json.mcap", **{**demo.kwargs(), "pose": pose})
+    streams = read_log(path, recover=True)
+    keep = np.setdiff1d(np.arange(20), [3])
+    close(streams.pose.values, demo.pose[keep])
+    assert list(streams.pose.t_ns) == list(demo.pose_t_ns[keep])
+    assert streams.pose.raw_count == 20 and not streams.recovered
+    assert streams.warnings == ("dropped 1 non-finite pose sample of 20 on /robot/ee_pose "
+                                "(messages 4; --recover)",)
+    pose[11, 4] = np.nan  # 2 of 20
+    path = write_json_log(tmp_path / "two.mcap", **{**demo.kwargs(), "pose": pose})
+    with pytest.raises(StreamError, match="2 of 20 messages on pose topic /robot/ee_pose hold "
+                                          r"non-finite values \(NaN or inf\), 10\.0% of the "
+                                          "stream: too many to drop"):
+        read_log(path, recover=True)
+
+
 def test_zero_quaternion_is_refused(tmp_path: Path, demo: Arrays) -> None:
     pose = demo.pose.copy()
     pose[4, 3:] = 0.0
@@ -682,6 +707,25 @@ def test_shapes_from_schemas() -> None:
                                              data=json.dumps(ref_schema).encode()))
     assert shape is not None and shape.wrench == () and shape.stamp is None
     assert shape_from_schema("json", None) is None
+    # A jsonschema in name only says nothing: the messages must tell.
+    for silent in (b'{"type": "object"}', b'{"type": "object", "properties": {}}', b"[1]",
+                   b"not json"):
+        assert shape_from_schema("json", Schema(id=4, name="S", encoding="jsonschema",
+                                                data=silent)) is None, silent
+    unrelated = json_schema_of({"name": ["a"], "position": [0.1]})
+    assert shape_from_schema("json", Schema(id=5, name="J", encoding="jsonschema",
+                                            data=json.dumps(unrelated).encode())) == NO_SHAPE
+
+
+def test_shapes_from_the_first_json_messages() -> None:
+    wrench = json.dumps(json_wrench([1, 2, 3, 4, 5, 6], T0_NS)).encode()
+    shape = shape_from_json_messages([b"", b'{"status": "ok"}', b"[]", wrench])
+    assert shape.wrench == () and shape.pose is None and shape.stamp == ("header", "stamp")
+    pose = json.dumps({"pose": {"position": {"x": 0, "y": 0, "z": 0},
+                                "orientation": {"x": 0, "y": 0, "z": 0, "w": 1}}}).encode()
+    assert shape_from_json_messages([pose]).pose == ("pose",)
+    assert shape_from_json_messages([b'{"status": "ok"}']) == NO_SHAPE
+    assert shape_from_json_messages([]) == NO_SHAPE
 
 
 # --------------------------------------------------------------------------- speed

@@ -1,5 +1,6 @@
 """Shaping streams into goal-relative runs: hand-computed cases and the npz format."""
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -160,11 +161,58 @@ def test_loader_rejects_bad_files(tmp_path):
     with pytest.raises(RunError, match="not a mapcli run"):
         load_run(other)
     run = normalize_streams(make_streams(goal=[1, 2, 3, *QZ90]), samples=30)
-    from dataclasses import replace
-
     future = tmp_path / "future.npz"
     save_run(replace(run, meta={**run.meta, "format_version": 99}), future)
     with pytest.raises(RunError, match="format version 99"):
         load_run(future)
     with pytest.raises(RunError, match="no such run file"):
         load_run(tmp_path / "missing.npz")
+
+
+def gapped_streams(pose_t_s, *, wrench_hz=1000, duration_s=3.0):
+    """1 kHz wrench over ``duration_s``; pose at ``pose_t_s`` (seconds)."""
+    wt = np.round(np.arange(0, duration_s + 1e-9, 1 / wrench_hz) * 1e9).astype(np.int64)
+    pt = np.round(np.asarray(pose_t_s) * 1e9).astype(np.int64)
+    pose = np.tile([0, 0, 0, 0, 0, 0, 1.0], (len(pt), 1))
+    return streams(wt, np.ones((len(wt), 6)), pt, pose, goal=[0, 0, 0, 0, 0, 0, 1])
+
+
+def test_a_gap_is_warned_with_its_place_and_the_median_period():
+    t = np.arange(0, 3.0001, 0.01)
+    t = t[(t < 0.995) | (t > 1.695)]  # 1.00 ... 1.69 lost: a 0.71 s hole from 0.99 to 1.70
+    run = normalize_streams(gapped_streams(t), samples=50)
+    gaps = [w for w in run.warnings if "gap" in w]
+    assert gaps == ["pose stream /p has a 0.710 s gap at 0.990-1.700 s of the 3.000 s run "
+                    "(median period 10 ms): its values there are interpolated"]
+
+
+def test_gap_limits_periods_and_floor():
+    # 10 Hz pose: a 0.4 s hole is 4 periods (quiet), 0.6 s is 6 (warned).
+    for hole, warned in ((0.4, False), (0.6, True)):
+        t = np.concatenate([np.arange(0, 1.0001, 0.1), np.arange(1.0 + hole, 3.0001, 0.1)])
+        run = normalize_streams(gapped_streams(t), samples=20)
+        assert any("gap" in w for w in run.warnings) == warned, (hole, run.warnings)
+    # 1 kHz wrench: a 40 ms hole is 40 periods but under the 50 ms floor; 60 ms is over it.
+    for hole_ms, warned in ((40, False), (60, True)):
+        s = gapped_streams(np.arange(0, 3.0001, 0.01))
+        keep = (s.wrench.t_ns <= 1_000_000_000) | (s.wrench.t_ns >= (1000 + hole_ms) * 1_000_000)
+        s = replace(s, wrench=replace(s.wrench, t_ns=s.wrench.t_ns[keep],
+                                      values=s.wrench.values[keep]))
+        run = normalize_streams(s, samples=20)
+        assert any("wrench stream /w has" in w for w in run.warnings) == warned, hole_ms
+
+
+def test_a_gap_over_half_the_run_is_an_error():
+    t = np.concatenate([np.arange(0, 0.5001, 0.01), np.arange(2.1, 3.0001, 0.01)])
+    with pytest.raises(RunError, match=r"pose stream /p has a 1\.600 s gap at 0\.500-2\.100 s "
+                                       r"of the 3\.000 s run .*more than 50% of the run"):
+        normalize_streams(gapped_streams(t), samples=20)
+
+
+def test_fewer_samples_than_steps_names_the_short_stream():
+    run = normalize_streams(gapped_streams(np.linspace(0, 3.0, 40)), samples=50)
+    assert [w for w in run.warnings if "fewer" in w] == [
+        "the run has 40 pose samples, fewer than its 50 steps (--samples): it is stretched "
+        "by interpolation; record at a higher rate or use --samples 40"]
+    run = normalize_streams(gapped_streams(np.linspace(0, 3.0, 40)), samples=40)
+    assert not any("fewer" in w for w in run.warnings)

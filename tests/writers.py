@@ -621,3 +621,55 @@ def write_rosbags_log(
                 data = store.serialize_cdr(build(t, np.asarray(v, dtype=float)), msgtype)
                 writer.write(connection, int(t), data)
     return bag_dir
+
+
+# --------------------------------------------------------------------------- silent JSON schemas
+
+SILENT_SCHEMAS = ("none", "object")
+
+
+def silent_json_channel(topic: str, messages: Sequence[tuple[int, Any]], schema: str
+                        ) -> RawChannel:
+    """A JSON channel whose schema says nothing about its fields.
+
+    ``schema``: ``"none"`` (``schema_id`` 0) or ``"object"`` (a jsonschema
+    ``{"type": "object"}``, listing no properties).
+    """
+    data = [(t, json.dumps(m).encode()) for t, m in messages]
+    if schema == "none":
+        return RawChannel(topic, "json", messages=data)
+    assert schema == "object", schema
+    return RawChannel(topic, "json", topic.strip("/").replace("/", "."), "jsonschema",
+                      b'{"type": "object"}', data)
+
+
+def write_silent_json_log(
+    path: str | Path, *, wrench_t_ns: np.ndarray, wrench: np.ndarray,
+    pose_t_ns: np.ndarray, pose: np.ndarray, goal: np.ndarray | None = None,
+    goal_t_ns: Sequence[int] | None = None, schema: str = "none", wrench_layout: str = "top",
+    pose_layout: str = "top", stamps: bool = False, indexed: bool = True,
+    wrench_topic: str = WRENCH_TOPIC, pose_topic: str = POSE_TOPIC,
+    goal_topic: str = GOAL_TOPIC, extra_channels: Sequence[RawChannel] = (),
+) -> Path:
+    """A JSON log, written with plain ``mcap.writer.Writer``, whose schemas say nothing.
+
+    Layouts as :func:`json_wrench` / :func:`json_pose`; ``stamps`` adds a
+    ``header.stamp`` (``timestamp`` for the Foxglove pose layout) equal to the log time.
+    """
+    goal_rows, goal_t = _goal_rows(goal, goal_t_ns, pose_t_ns)
+
+    def stamp(t: int) -> int | None:
+        return int(t) if stamps else None
+
+    def poses(times: Any, rows: Any) -> list[tuple[int, Any]]:
+        return [(int(t), json_pose(v, stamp(t), pose_layout))
+                for t, v in zip(times, rows, strict=True)]
+
+    channels = [
+        silent_json_channel(wrench_topic, [(int(t), json_wrench(v, stamp(t), wrench_layout))
+                                           for t, v in zip(wrench_t_ns, wrench, strict=True)],
+                            schema),
+        silent_json_channel(pose_topic, poses(pose_t_ns, pose), schema)]
+    if goal is not None:
+        channels.append(silent_json_channel(goal_topic, poses(goal_t, goal_rows), schema))
+    return write_channels_log(path, [*channels, *extra_channels], indexed=indexed)
