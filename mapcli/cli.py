@@ -23,10 +23,13 @@ from __future__ import annotations
 import json
 import os
 import sys
+import warnings
 from pathlib import Path
 from typing import Annotated, Any, NoReturn
 
 import typer
+from typer._click import exceptions as click_errors  # typer >= 0.29 vendors click here
+from typer.core import TyperCommand, TyperGroup
 
 from mapcli import __version__
 from mapcli.errors import EXIT_TROUBLE, MapcliError, UsageError
@@ -34,8 +37,52 @@ from mapcli.errors import EXIT_TROUBLE, MapcliError, UsageError
 EXIT_FAILED = 1
 EXIT_BUG = 3
 
+class _Command(TyperCommand):
+    """A command whose usage line and help name arguments plainly: ``LOG...``, ``[LABELS]``."""
+
+    def collect_usage_pieces(self, ctx: Any) -> list[str]:
+        pieces = [self.options_metavar] if self.options_metavar else []
+        for param in self.get_params(ctx):
+            if param.param_type_name == "argument":
+                name = _argument_name(param)
+                pieces.append(name if param.required else f"[{name}]")
+        return pieces
+
+    def format_options(self, ctx: Any, formatter: Any) -> None:
+        args, opts = [], []
+        for param in self.get_params(ctx):
+            record = param.get_help_record(ctx)
+            if record is None:
+                continue
+            if param.param_type_name == "argument":
+                args.append((_argument_name(param), record[1]))
+            else:
+                opts.append(record)
+        for title, rows in (("Arguments", args), ("Options", opts)):
+            if rows:
+                with formatter.section(title):
+                    formatter.write_dl(rows)
+
+
+class _Group(TyperGroup):
+    """``mapcli --help`` lists each command's whole first sentence (wrapped, not cut)."""
+
+    def format_commands(self, ctx: Any, formatter: Any) -> None:
+        rows = [(name, command.get_short_help_str(limit=1000))
+                for name, command in self.commands.items() if not command.hidden]
+        if rows:
+            with formatter.section("Commands"):
+                formatter.write_dl(rows)
+
+
+def _argument_name(param: Any) -> str:
+    name = param.metavar or param.name.upper()
+    return f"{name}..." if param.nargs != 1 else name
+
+
 app = typer.Typer(
     name="mapcli",
+    cls=_Group,
     help="Pass/fail verdicts for force-interaction assembly steps (snap-fits, screws) from "
     "MCAP logs, with Movement Assessment Primitives: per-axis wrench GPs compared with a "
     "demonstration's, classified by Gaussian Naive Bayes.\n\n"
@@ -127,34 +174,58 @@ def _quiet(value: bool) -> bool:
     return value
 
 
+class _OptionValue(typer.BadParameter):
+    """A bad option value, worded to follow the option's name: ``must be at least 1 (got 0)``."""
+
+
+def _at_least(low: int) -> Any:
+    def check(value: int | None) -> int | None:
+        if value is not None and value < low:
+            raise _OptionValue(f"must be at least {low} (got {value})")
+        return value
+    return check
+
+
+def _probability(value: float) -> float:
+    if not 0.0 <= value <= 1.0:
+        raise _OptionValue(f"must be a probability in [0, 1] (got {value:g})")
+    return value
+
+
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", callback=_quiet,
                                      help="Print only errors and results.")]
 Report = Annotated[Path | None, typer.Option(
-    help="Folder for report pictures (PNG; needs mapcli[plot]).")]
+    metavar="DIR", help="Folder for report pictures (PNG; needs mapcli[plot]).")]
 # Options shared by the commands that ingest logs.
-WrenchTopic = Annotated[str | None, typer.Option(help="Wrench topic (default: by type).")]
-PoseTopic = Annotated[str | None, typer.Option(help="Pose topic (default: by type).")]
+WrenchTopic = Annotated[str | None, typer.Option(
+    metavar="TOPIC", help="Wrench topic (default: by type).")]
+PoseTopic = Annotated[str | None, typer.Option(
+    metavar="TOPIC", help="Pose topic (default: by type).")]
 GoalTopic = Annotated[str | None, typer.Option(
-    help="Goal pose topic (default: a pose topic named *goal* or *target*).")]
+    metavar="TOPIC", help="Goal pose topic (default: a pose topic named *goal* or *target*).")]
 GoalOpt = Annotated[str | None, typer.Option(
-    "--goal", help='Goal pose "x,y,z,qx,qy,qz,qw"; overrides the log\'s goal.')]
+    "--goal", metavar="X,Y,Z,QX,QY,QZ,QW", help="Goal pose; overrides the log's goal.")]
 TimeBase = Annotated[str | None, typer.Option(
+    metavar="header|log",
     help="header (sensor clock) or log (receive time); default header where present.")]
-Samples = Annotated[int, typer.Option(help="Time steps per run.")]
+Samples = Annotated[int, typer.Option(metavar="N", help="Time steps per run.")]
 ModelDir = Annotated[Path | None, typer.Option(
-    "--model-dir", "-m", help="Model directory [env MAPCLI_MODEL_DIR; default ./mapcli-model].")]
+    "--model-dir", "-m", metavar="DIR",
+    help="Model directory [env MAPCLI_MODEL_DIR; default ./mapcli-model].")]
 Jobs = Annotated[int | None, typer.Option(
-    "--jobs", "-j", help="Parallel GP fits over the six axes (default: all cores).")]
+    "--jobs", "-j", metavar="N", callback=_at_least(1),
+    help="Parallel GP fits over the six axes (default: all cores).")]
 AssessJobs = Annotated[int | None, typer.Option(
-    "--jobs", "-j", help="Parallel GP fits over the six axes; with 8 or more logs, one "
-    "worker process per job instead (default: all cores).")]
+    "--jobs", "-j", metavar="N", callback=_at_least(1),
+    help="Parallel GP fits over the six axes; with 8 or more logs, one worker process per "
+    "job instead (default: all cores).")]
 Recover = Annotated[bool, typer.Option(
     help="Use what can be read of a damaged (e.g. truncated) log, flagged as recovered.")]
 
 
 def _check_time_base(time_base: str | None) -> None:
     if time_base not in (None, "header", "log"):
-        raise UsageError(f"--time-base {time_base!r}", hint="use header or log")
+        raise UsageError(f"--time-base must be header or log (got {time_base!r})")
 
 
 def _settings(samples: int, time_base: str | None, wrench_topic: str | None,
@@ -166,13 +237,14 @@ def _settings(samples: int, time_base: str | None, wrench_topic: str | None,
                           pose_topic=pose_topic, goal_topic=goal_topic)
 
 
-@app.command()
+@app.command(cls=_Command)
 def ingest(
     logs: Annotated[list[Path], typer.Argument(metavar="LOG",
                                                help="MCAP files or rosbag2 directories.")],
-    out: Annotated[Path | None, typer.Option("--out", "-o",
+    out: Annotated[Path | None, typer.Option("--out", "-o", metavar="FILE",
                                              help="Output .npz (one log only).")] = None,
-    out_dir: Annotated[Path, typer.Option(help="Folder for <log stem>.npz files.")] = Path("."),
+    out_dir: Annotated[Path, typer.Option(
+        metavar="DIR", help="Folder for <log stem>.npz files.")] = Path("."),
     wrench_topic: WrenchTopic = None,
     pose_topic: PoseTopic = None,
     goal_topic: GoalTopic = None,
@@ -180,7 +252,7 @@ def ingest(
     time_base: TimeBase = None,
     samples: Samples = 100,
     align_to: Annotated[Path | None, typer.Option(
-        help="Reference run .npz: DTW-align onto its time steps.")] = None,
+        metavar="RUN.npz", help="Reference run .npz: DTW-align onto its time steps.")] = None,
     recover: Recover = False,
     quiet: Quiet = False,
 ) -> None:
@@ -216,7 +288,7 @@ def ingest(
         _fail(error)
 
 
-@app.command()
+@app.command(cls=_Command)
 def info(
     target: Annotated[Path, typer.Argument(metavar="TARGET",
                                            help="An MCAP log, a rosbag2 directory or a model "
@@ -248,16 +320,18 @@ def info(
         summary = inspect_log(target, wrench_topic=wrench_topic, pose_topic=pose_topic,
                               goal_topic=goal_topic)
         render.log_info(_console(), summary)
+        for warning in summary.warnings:
+            _info(f"Warning: {target}: {warning}")
     except MapcliError as error:
         _fail(error)
 
 
-@app.command("fit-demo")
+@app.command("fit-demo", cls=_Command)
 def fit_demo(
     demo: Annotated[Path, typer.Argument(metavar="DEMO",
                                          help="The demonstration: .mcap, rosbag2 dir or .npz.")],
     model_dir: ModelDir = None,
-    name: Annotated[str, typer.Option(help="Demo name in the model.")] = "default",
+    name: Annotated[str, typer.Option(metavar="NAME", help="Demo name in the model.")] = "default",
     samples: Samples = 100,
     wrench_topic: WrenchTopic = None,
     pose_topic: PoseTopic = None,
@@ -287,23 +361,28 @@ def fit_demo(
 
     for warning in result.warnings:
         _info(f"Warning: {demo}: {warning}")
-    render.demo_fit(_console(), result)
+    if _State.quiet:  # only the result line a script needs
+        sys.stdout.write(render.demo_fit_line(result) + "\n")
+    else:
+        render.demo_fit(_console(), result)
     if result.classifier_stale:
         _info(f"Warning: the classifier was trained against demo {name!r}: "
               "run `mapcli train` again before assessing")
 
 
-@app.command()
+@app.command(cls=_Command)
 def train(
     labels: Annotated[Path | None, typer.Argument(metavar="LABELS",
         help="CSV with columns log,label[,demo]; paths relative to it.")] = None,
-    success: Annotated[list[Path] | None, typer.Option(help="A successful run's log.")] = None,
-    failure: Annotated[list[Path] | None, typer.Option(help="A failed run's log.")] = None,
+    success: Annotated[list[Path] | None, typer.Option(
+        metavar="LOG", help="A successful run's log (repeatable).")] = None,
+    failure: Annotated[list[Path] | None, typer.Option(
+        metavar="LOG", help="A failed run's log (repeatable).")] = None,
     model_dir: ModelDir = None,
-    demo: Annotated[str, typer.Option(help="Demo the features are computed against.")]
-    = "default",
+    demo: Annotated[str, typer.Option(
+        metavar="NAME", help="Demo the features are computed against.")] = "default",
     features: Annotated[str | None, typer.Option(
-        help="Feature kind: paper, bhattacharyya or predictive.")] = None,
+        metavar="KIND", help="Feature kind: paper, bhattacharyya or predictive.")] = None,
     jobs: Jobs = None,
     recover: Recover = False,
     report: Report = None,
@@ -345,7 +424,10 @@ def train(
         _fail(error)
     from mapcli import render
 
-    render.train_summary(_console(), summary)
+    if _State.quiet:  # only the result line a script needs
+        sys.stdout.write(render.train_line(summary) + "\n")
+    else:
+        render.train_summary(_console(), summary)
     if report is not None:
         try:
             from mapcli.report import draw_training, training_set
@@ -357,15 +439,15 @@ def train(
         _info(f"report: {picture}")
 
 
-@app.command()
+@app.command(cls=_Command)
 def assess(
     logs: Annotated[list[Path], typer.Argument(
         metavar="LOG", help="Logs (.mcap / rosbag2 dir) or runs (.npz).")],
     model_dir: ModelDir = None,
     demo: Annotated[str | None, typer.Option(
-        help="Demo to compare against (default: the one trained against).")] = None,
+        metavar="NAME", help="Demo to compare against (default: the one trained against).")] = None,
     threshold: Annotated[float, typer.Option(
-        help="p(success) below which a part fails.")] = 0.5,
+        metavar="P", callback=_probability, help="p(success) below which a part fails.")] = 0.5,
     json_lines: Annotated[bool, typer.Option("--json", help="JSON Lines on stdout.")] = False,
     jobs: AssessJobs = None,
     recover: Recover = False,
@@ -387,8 +469,6 @@ def assess(
         from mapcli.model_store import resolve_model_dir
         from mapcli.station import AssessFailure, assess_logs, load_assessor
 
-        if not 0.0 <= threshold <= 1.0:
-            raise UsageError(f"--threshold {threshold}", hint="give a probability in [0, 1]")
         pictures: list[Path] = []
         if report is not None:
             from mapcli import report as pictures_mod
@@ -410,6 +490,8 @@ def assess(
         for i, result in enumerate(assess_logs(assessor, logs, threshold=threshold, jobs=jobs,
                                                recover=recover)):
             results.append(result)
+            for warning in getattr(result, "warnings", ()):
+                _info(f"Warning: {result.log}: {warning}")
             if isinstance(result, AssessFailure):
                 _stderr(f"Error: {result.error}")
             record = result.to_json()
@@ -463,22 +545,23 @@ class _AssessPictures:
         return picture
 
 
-@app.command()
+@app.command(cls=_Command)
 def evaluate(
     datasets: Annotated[list[Path], typer.Argument(metavar="DATASET",
         help="Dataset folders, each with demo.mcap and labels.csv.")],
     protocol: Annotated[list[str] | None, typer.Option(
-        help="states, demos or loo (repeatable; default all).")] = None,
+        metavar="NAME", help="states, demos or loo (repeatable; default all).")] = None,
     features: Annotated[list[str] | None, typer.Option(
-        help="Feature kinds to compare (repeatable; default all).")] = None,
+        metavar="KIND", help="Feature kinds to compare (repeatable; default all).")] = None,
     baselines: Annotated[bool, typer.Option(
         help="Also run the envelope and DTW 1-NN baselines.")] = False,
     folds: Annotated[int | None, typer.Option(
+        metavar="K", callback=_at_least(2),
         help="K folds for the states protocol (default leave-one-out).")] = None,
     json_lines: Annotated[bool, typer.Option("--json", help="JSON Lines on stdout.")] = False,
     markdown: Annotated[bool, typer.Option(help="Markdown tables on stdout.")] = False,
     cache: Annotated[Path | None, typer.Option(
-        help="Folder caching per-run features across invocations.")] = None,
+        metavar="DIR", help="Folder caching per-run features across invocations.")] = None,
     jobs: Jobs = None,
     quiet: Quiet = False,
 ) -> None:
@@ -528,12 +611,13 @@ def evaluate(
         render.evaluation_table(_console(), report, methods)
 
 
-@app.command()
+@app.command(cls=_Command)
 def simulate(
     out_dir: Annotated[Path, typer.Argument(metavar="OUT_DIR",
                                             help="Folder for the sample datasets.")],
-    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
-    task: Annotated[list[str] | None, typer.Option(help="Only these tasks.")] = None,
+    seed: Annotated[int, typer.Option(metavar="N", help="Random seed.")] = 0,
+    task: Annotated[list[str] | None, typer.Option(
+        metavar="TASK", help="Only these tasks (repeatable).")] = None,
     quiet: Quiet = False,
 ) -> None:
     """Write the synthetic sample datasets (seeded, deterministic ROS 2 MCAP logs).
@@ -553,12 +637,91 @@ def simulate(
     _info(f"wrote {len(written)} files under {out_dir}")
 
 
+def _option_name(param: Any) -> str:
+    """``--jobs`` for an option (its long name), ``LOG`` for an argument."""
+    if param.param_type_name == "argument":
+        return _argument_name(param)
+    long = [opt for opt in param.opts if opt.startswith("--")]
+    return long[0] if long else param.opts[0]
+
+
+def _shown(value: Any) -> str:
+    """A value as typed: ``0``, ``2.5``, ``'abc'``."""
+    try:
+        float(value)
+    except (TypeError, ValueError):
+        return repr(value)
+    return str(value)
+
+
+# Typer (through pydantic) rejects a value with one of these error types.
+_CONVERSIONS = {"int_parsing": "must be a whole number", "int_from_float": "must be a whole number",
+                "float_parsing": "must be a number", "bool_parsing": "must be true or false"}
+
+
+def _bad_value(error: Any) -> str:
+    """What is wrong with a rejected option value, to follow the option's name."""
+    if isinstance(error, _OptionValue):
+        return error.message
+    details = getattr(error.__cause__, "errors", None)
+    if callable(details):  # a pydantic ValidationError
+        first = details()[0]
+        what = _CONVERSIONS.get(first.get("type"), "has an invalid value")
+        return f"{what} (got {_shown(first.get('input'))})"
+    return f"has an invalid value ({error.message})"
+
+
+def _usage_message(error: Any) -> str:
+    """One line for a usage error: what is wrong, naming the option, and where to look."""
+    ctx = error.ctx
+    command = ctx.command_path if ctx is not None else "mapcli"
+    see = f"see `{command} --help`"
+    if isinstance(error, click_errors.NoSuchOption):
+        guess = (f" (did you mean {' or '.join(sorted(error.possibilities))}?)"
+                 if error.possibilities else "")
+        return f"no such option {error.option_name} for {command}{guess}; {see}"
+    if isinstance(error, click_errors.MissingParameter) and error.param is not None:
+        usage = ctx.get_usage().removeprefix("Usage: ") if ctx is not None else command
+        name = error.param.metavar or _option_name(error.param)
+        return f"missing {name}; usage: {usage} ({see})"
+    if isinstance(error, click_errors.BadParameter) and error.param is not None:
+        return f"{_option_name(error.param)} {_bad_value(error)}"
+    if isinstance(error, click_errors.BadOptionUsage) and "requires an argument" in error.message:
+        return f"{error.option_name} needs a value; {see}"
+    text = error.format_message().strip().rstrip(".")
+    return f"{text[:1].lower()}{text[1:]}; {see}"
+
+
+def _usage_error(error: Any, args: list[str]) -> NoReturn:
+    message = " ".join(_usage_message(error).split())
+    _stderr(f"Error: {message}")
+    if "--json" in args[: args.index("--") if "--" in args else None]:
+        sys.stdout.write(json.dumps({"error": message}) + "\n")
+    sys.exit(EXIT_TROUBLE)
+
+
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: Any = None, line: str | None = None) -> None:
+    """A library's Python warning, in mapcli's one-line style (silenced by --quiet)."""
+    _info(f"Warning: {' '.join(str(message).split())}")
+
+
 def main() -> None:
     """Console entry point: map every outcome to a documented exit code."""
+    args = sys.argv[1:]
+    warnings.showwarning = _show_warning
     try:
-        app()  # standalone: usage errors exit 2 with the usage line, typer.Exit its code
-    except SystemExit:
-        raise
+        # Not standalone: usage errors come here, to be one `Error:` line (not click's
+        # three-line Usage/Try/Error block); typer.Exit and --help return their exit code.
+        code = app(args=args, prog_name="mapcli", standalone_mode=False)
+    except click_errors.NoArgsIsHelpError as error:  # bare `mapcli`: the help, exit 2
+        error.show()
+        sys.exit(EXIT_TROUBLE)
+    except click_errors.UsageError as error:
+        _usage_error(error, args)
+    except typer.Abort:
+        _stderr("Error: aborted")
+        sys.exit(EXIT_FAILED)
     except KeyboardInterrupt:
         _stderr("Error: interrupted")
         sys.exit(130)
@@ -572,3 +735,4 @@ def main() -> None:
                 f"mapcli {__version__}: please report it with the command and log "
                 "(MAPCLI_DEBUG=1 shows the traceback)")
         sys.exit(EXIT_BUG)
+    sys.exit(code if isinstance(code, int) else 0)

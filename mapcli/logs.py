@@ -24,6 +24,7 @@ import hashlib
 import io
 import json
 import os
+import re
 import struct
 import zlib
 from array import array
@@ -301,6 +302,14 @@ class _Catalogue:
         return self.schemas.get(channel.schema_id) if channel.schema_id else None
 
 
+def _shown_bytes(head: bytes) -> str:
+    """The first bytes of a file as an operator recognizes them: text as text, else hex."""
+    text = head.decode("ascii", "replace")
+    if text.isprintable():
+        return f'"{text}"'
+    return "bytes " + head.hex(" ")
+
+
 def _open_checked(path: Path) -> tuple[IO[bytes], int, str]:
     """Opens an MCAP file; returns it with its size and sha256. Not MCAP -> LogError."""
     try:
@@ -320,7 +329,8 @@ def _open_checked(path: Path) -> tuple[IO[bytes], int, str]:
                 hint = "this is a ROS 1 bag; convert it with `mcap convert in.bag out.mcap`"
             elif head.startswith(b"SQLite format 3"):
                 hint = "this is a rosbag2 sqlite3 file; convert it with `ros2 bag convert`"
-            raise LogError(f"not an MCAP file (starts with {head[:8]!r})", path=path, hint=hint)
+            raise LogError(f"not an MCAP file (starts with {_shown_bytes(head[:8])})", path=path,
+                           hint=hint)
         f.seek(0)
         sha256 = hashlib.file_digest(f, "sha256").hexdigest()
         f.seek(0)
@@ -552,8 +562,12 @@ def _scan(f: IO[bytes], size: int, plans: dict[int, _Plan] | None = None) -> _Ca
     except _Damage as damage:
         if not ended:
             where = min(f.tell(), size)
-            kind = "truncated" if where >= size else "corrupt"
-            cat.damage = f"{kind} at byte {where} of {size} ({_describe(damage.__cause__)})"
+            cut = _cut_record(damage.__cause__, size - where)
+            if cut is not None:  # a record running past the end of the file: cut, not corrupt
+                cat.damage = f"truncated at byte {size} of {size} (ends inside a {cut} record)"
+            else:
+                kind = "truncated" if where >= size else "corrupt"
+                cat.damage = f"{kind} at byte {where} of {size} ({_describe(damage.__cause__)})"
         else:  # a damaged summary section, unless it holds (cut or broken) data records
             spliced = _message_record_at_or_after(f, summary_start, size)
             if spliced is not None:
@@ -569,14 +583,34 @@ def _scan(f: IO[bytes], size: int, plans: dict[int, _Plan] | None = None) -> _Ca
     return cat
 
 
+def _cut_record(exc: BaseException | None, left: int) -> str | None:
+    """The kind of record (``CHUNK``) the file ends inside, when ``exc`` says a record is
+    longer than the ``left`` bytes that follow it but no longer than a writer makes one."""
+    found = re.match(r"(\w+) record has length (\d+) that exceeds limit", str(exc))
+    if type(exc).__name__ != "RecordLengthLimitExceeded" or found is None:
+        return None
+    return found.group(1) if left < int(found.group(2)) <= MAX_CHUNK_BYTES else None
+
+
 def _describe(exc: BaseException | None) -> str:
-    if exc is None:
-        return "unknown error"
+    """What a reader or decoder failure means, for an operator: no exception class names,
+    no bytes reprs."""
     name = type(exc).__name__
-    if name == "EndOfFile" or isinstance(exc, struct.error):
+    if exc is None:
+        return "an unreadable record"
+    if name == "EndOfFile" or isinstance(exc, (struct.error, EOFError)):
         return "ends inside a record"
-    text = str(exc).strip()
-    return f"{name}: {text}" if text else name
+    if name == "CRCValidationError":
+        return "a record fails its CRC check"
+    if isinstance(exc, UnicodeDecodeError):
+        return "text that is not valid UTF-8"
+    if isinstance(exc, KeyError):
+        return f"no field {exc.args[0]}" if exc.args else "a missing field"
+    text = _BYTES_REPR.sub("unreadable bytes", " ".join(str(exc).split())).rstrip(".")
+    return text or "bytes the reader cannot parse"
+
+
+_BYTES_REPR = re.compile(r"b'(?:[^'\\]|\\.)*'" + r'|b"(?:[^"\\]|\\.)*"')
 
 
 def _catalogue(f: IO[bytes], size: int) -> _Catalogue:
@@ -754,7 +788,7 @@ class _Plan:
             decoded = self.decode(message.data)
         except Exception as exc:  # noqa: BLE001 - any failure of a third-party decoder
             raise LogError(f"message {self.seen} on {self.topic} cannot be decoded "
-                           f"({type(exc).__name__}: {exc})", path=self.path,
+                           f"({_describe(exc)})", path=self.path,
                            hint="the log is corrupt or its schema does not match the data"
                            ) from exc
         if not 0 <= message.log_time <= _INT64_MAX:  # MCAP times are u64, ours int64 ns
@@ -768,7 +802,7 @@ class _Plan:
             except (AttributeError, KeyError, TypeError, ValueError, IndexError,
                     OverflowError) as exc:
                 raise StreamError(f"message {self.seen} on {self.topic} lacks the {sink.role} "
-                                  f"fields ({type(exc).__name__}: {exc})", path=self.path,
+                                  f"fields ({_describe(exc)})", path=self.path,
                                   hint=f"pass --{sink.role}-topic to use another topic"
                                   ) from exc
             if not -_INT64_MAX <= t_stamp <= _INT64_MAX:
@@ -780,7 +814,7 @@ class _Plan:
                 sink.values.extend(values)
             except (TypeError, OverflowError) as exc:  # e.g. a JSON string or huge integer
                 raise StreamError(f"message {self.seen} on {self.topic} holds a {sink.role} "
-                                  f"field that is not a float ({type(exc).__name__}: {exc})",
+                                  f"field that is not a float ({_describe(exc)})",
                                   path=self.path, hint="repair the log or record it again"
                                   ) from exc
             sink.t_log.append(message.log_time)
@@ -850,11 +884,38 @@ def _read_messages(f: IO[bytes], size: int, cat: _Catalogue,
     return sinks, scanned
 
 
-def _truncated(path: Path, cat: _Catalogue, extra: str = "", *, recover: bool) -> LogError:
-    message = (f"damaged log: {cat.damage}; only the first {cat.message_count} messages "
-               f"are readable{extra}")
-    hint = "copy or record the log again" if recover else "pass --recover to use them"
-    return TruncatedLogError(message, readable=cat.message_count, path=path, hint=hint)
+def _truncated(path: Path, cat: _Catalogue, too_few: str | None = None) -> LogError:
+    """The error for a damaged log; ``too_few`` says why --recover cannot help (None: it can)."""
+    n = cat.message_count
+    if too_few is None:
+        return TruncatedLogError(f"damaged log: {cat.damage}; only the first {n} messages are "
+                                 "readable", readable=n, path=path,
+                                 hint="pass --recover to use them")
+    readable = (f"only the first {n} messages are readable, too few to recover a run from "
+                f"({too_few})" if n else "no message is readable, so there is nothing to recover")
+    return TruncatedLogError(f"damaged log: {cat.damage}; {readable}", readable=n, path=path,
+                             hint="copy the log again or record the step again")
+
+
+def _too_few(counts: dict[str, int]) -> str | None:
+    """Why the readable ``counts`` of wrench and pose messages cannot make a run, or None."""
+    if min(counts.values()) >= MIN_RECOVERED:
+        return None
+    return (f"{counts['wrench']} wrench and {counts['pose']} pose messages; a run needs at "
+            f"least {MIN_RECOVERED} of each")
+
+
+def why_unrecoverable(selection: Any, channels: Sequence[ChannelSummary]) -> str | None:
+    """Why --recover cannot make a run of a damaged log's readable part, or None if it can.
+
+    ``selection`` is a :class:`Selection` or a :class:`LogSummary` (its wrench and pose picks).
+    """
+    for pick in (selection.wrench, selection.pose):
+        if pick.error is not None:
+            return pick.error.message
+    by_topic = {c.topic: c.count for c in channels}
+    return _too_few({pick.role: by_topic.get(pick.topic, 0)
+                     for pick in (selection.wrench, selection.pose)})
 
 
 def _check(values: np.ndarray, role: str, topic: str, path: Path) -> None:
@@ -1029,16 +1090,15 @@ def read_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None,
     f, size, sha256 = _open_checked(mcap_path)
     with f:
         cat = _catalogue(f, size)
-        if cat.damage is not None and not recover:
-            raise _truncated(mcap_path, cat, recover=False)
         channels, shapes = _channel_summaries(cat)
         selection = select_topics(channels, path=mcap_path, wrench_topic=wrench_topic,
                                   pose_topic=pose_topic, goal_topic=goal_topic)
-        if cat.damage is not None:  # recovering: too little left to pick from is damage
-            for pick in (selection.wrench, selection.pose, selection.goal):
-                if pick.error is not None:
-                    raise _truncated(mcap_path, cat, f": too few to use ({pick.error.message})",
-                                     recover=True)
+        if cat.damage is not None:  # advise --recover only where it can give a run
+            too_few = why_unrecoverable(selection, channels)
+            if too_few is None and selection.goal.error is not None:
+                too_few = selection.goal.error.message
+            if too_few is not None or not recover:
+                raise _truncated(mcap_path, cat, too_few)
         selection.raise_first_error()
         by_topic = {c.topic: c for c in channels}
         roles = {pick.role: by_topic[pick.topic]
@@ -1048,12 +1108,9 @@ def read_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None,
             f, size, cat, lambda: _make_plans(cat, shapes, mcap_path, roles))
     warnings = list(cat.notes)
     if cat.damage is not None:
-        if not recover:
-            raise _truncated(mcap_path, cat, recover=False)
-        counts = {role: len(sinks[role].t_log) for role in ("wrench", "pose")}
-        if min(counts.values()) < MIN_RECOVERED:
-            raise _truncated(mcap_path, cat, f", {counts['wrench']} wrench and "
-                             f"{counts['pose']} pose messages: too few to use", recover=True)
+        too_few = _too_few({role: len(sinks[role].t_log) for role in ("wrench", "pose")})
+        if too_few is not None or not recover:
+            raise _truncated(mcap_path, cat, too_few)
         warnings.append(f"damaged log ({cat.damage}); recovered the first "
                         f"{cat.message_count} readable messages")
     base = _time_base(sinks, time_base, mcap_path, warnings)

@@ -7,7 +7,7 @@ from typing import Any
 AXES = ("fx", "fy", "fz", "tx", "ty", "tz")
 
 
-NUMERIC = {*AXES, "theta0", "theta1", "sigma2", "log lik", "p(success)", "s", "count",
+NUMERIC = {*AXES, "theta0", "theta1", "sigma2", "log lik", "p(success)", "time s", "count",
            "rate Hz", "steps", "seed", "paper", "bhattacharyya", "predictive", "envelope",
            "dtw_1nn"}
 
@@ -24,23 +24,36 @@ def _table(*columns: str, title: str | None = None) -> Any:
     return table
 
 
+def demo_fit_line(result: Any) -> str:
+    """The one line ``fit-demo --quiet`` prints."""
+    return (f"Fitted demo {result.name} from {result.source} into {result.model_dir} "
+            f"({result.n_steps} steps, {result.elapsed_s:.2f} s)")
+
+
 def demo_fit(console: Any, result: Any) -> None:
-    console.print(f"Fitted demo [bold]{result.name}[/bold] from {result.source} into "
-                  f"{result.model_dir} ({result.n_steps} steps, {result.elapsed_s:.2f} s)")
+    console.print(demo_fit_line(result), markup=False)
     console.print(f"input scaling: t / {result.scaling.t_scale:.4g} s, "
                   f"x / {result.scaling.x_scale:.4g} m")
     table = _table("axis", "theta0", "theta1", "sigma2", "log lik")
     for axis in result.axes:
-        table.add_row(axis.axis, f"{axis.theta0:.4g}", f"{axis.theta1:.4g}",
-                      f"{axis.sigma2:.4g}", f"{axis.log_likelihood:.1f}")
+        # Hyperparameters span orders of magnitude: one exponent format keeps them aligned.
+        table.add_row(axis.axis, f"{axis.theta0:.3e}", f"{axis.theta1:.3e}",
+                      f"{axis.sigma2:.3e}", f"{axis.log_likelihood:.1f}")
     console.print(table)
 
 
+def _trained(summary: Any) -> str:
+    return (f"Trained on {summary.n_success} successes and {summary.n_failure} failures "
+            f"against demo {summary.demo}, features {summary.feature_kind}")
+
+
+def train_line(summary: Any) -> str:
+    """The one line ``train --quiet`` prints."""
+    return f"{_trained(summary)}: leave-one-out accuracy {summary.loo_accuracy:.1%}"
+
+
 def train_summary(console: Any, summary: Any) -> None:
-    console.print(
-        f"Trained on {summary.n_success} successes and {summary.n_failure} failures against "
-        f"demo [bold]{summary.demo}[/bold], features [bold]{summary.feature_kind}[/bold] "
-        f"({summary.elapsed_s:.1f} s)")
+    console.print(f"{_trained(summary)} ({summary.elapsed_s:.1f} s)", markup=False)
     console.print(f"training accuracy:      {summary.train_accuracy:6.1%}")
     console.print(f"leave-one-out accuracy: {summary.loo_accuracy:6.1%}")
     c = summary.loo_confusion
@@ -48,7 +61,7 @@ def train_summary(console: Any, summary: Any) -> None:
                   f"success [{c[0, 0]} {c[0, 1]}]  failure [{c[1, 0]} {c[1, 1]}]")
     table = _table("class", *AXES, title="feature means per class")
     for label, means in summary.feature_means.items():
-        table.add_row(label, *(f"{v:.4g}" for v in means))
+        table.add_row(label, *(f"{v:.3f}" for v in means))
     console.print(table)
 
 
@@ -63,18 +76,15 @@ class AssessTable:
         self.rows.append(result)
 
     def print(self) -> None:
-        table = _table("log", "verdict", "p(success)", *AXES, "s")
+        table = _table("log", "verdict", "p(success)", *AXES, "time s")
         for r in self.rows:
             if hasattr(r, "error"):
                 table.add_row(r.log, "[bold yellow]ERROR[/bold yellow]", "", *[""] * 6, "")
                 continue
             verdict = "[bold green]PASS[/]" if r.verdict == "pass" else "[bold red]FAIL[/]"
             table.add_row(r.log, verdict, f"{r.p_success:.3f}",
-                          *(f"{v:.3g}" for v in r.features), f"{r.elapsed_s:.2f}")
+                          *(f"{v:.3f}" for v in r.features), f"{r.elapsed_s:.2f}")
         self.console.print(table)
-        for r in self.rows:
-            for warning in getattr(r, "warnings", ()):
-                self.console.print(f"[yellow]warning[/]: {r.log}: {warning}")
 
 
 def _settings_text(ingest: Any) -> str:
@@ -244,15 +254,20 @@ def _mean(report: Any, protocol: str, method: str) -> float:
 
 def log_info(console: Any, summary: Any) -> None:
     """Like ``ros2 bag info``: the log, its channels, and what ingest would use."""
-    console.print(f"[bold]Files[/bold]:     {summary.path}")
+    console.print(f"[bold]File[/bold]:      {summary.path}")
     console.print(f"[bold]Size[/bold]:      {summary.size:,} bytes   sha256 {summary.sha256[:16]}…")
     console.print(f"[bold]Profile[/bold]:   {summary.profile or '-'}   written by "
                   f"{summary.library or '-'}")
     console.print(f"[bold]Duration[/bold]:  {summary.duration_s:.3f} s   "
                   f"{summary.message_count} messages")
     if summary.damage:
+        from mapcli.logs import why_unrecoverable
+
+        too_few = why_unrecoverable(summary, summary.channels)
+        use = ("--recover uses them" if too_few is None
+               else f"too few to recover a run from: {too_few}")
         console.print(f"[bold red]Damaged[/bold red]:   {summary.damage} "
-                      f"({summary.readable} messages readable; --recover uses them)")
+                      f"({summary.readable} messages readable; {use})")
     table = _table("topic", "type", "encoding", "count", "rate Hz", "kind")
     for c in summary.channels:
         table.add_row(c.topic, c.schema_name or "-", c.message_encoding, str(c.count),
@@ -267,5 +282,3 @@ def log_info(console: Any, summary: Any) -> None:
             "none": "the final pose (no goal in the log: pass --goal)"}
     console.print(f"  goal from {goal.get(summary.goal_source, summary.goal_source)}")
     console.print(f"  time base {summary.time_base or '-'} ({summary.time_base_reason})")
-    for warning in summary.warnings:
-        console.print(f"[yellow]warning[/]: {warning}")

@@ -312,6 +312,11 @@ def confusion(labels: Sequence[str], p_success: np.ndarray, threshold: float = 0
                      [np.sum(~actual & predicted), np.sum(~actual & ~predicted)]])
 
 
+MIN_RUNS_PER_CLASS = 2
+"""Fewer runs of a class and leave-one-out cannot judge the classifier: leaving one out
+would leave a single class to train on."""
+
+
 def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str = "default",
           kind: str = DEFAULT_FEATURE_KIND, jobs: int | None = None, recover: bool = False,
           progress: Callable[[LabelledLog], None] | None = None) -> TrainSummary:
@@ -326,9 +331,19 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
         raise LabelsError(f"all {len(examples)} training runs are labelled {present!r}",
                           path=sources.pop() if len(sources) == 1 else None,
                           hint="label at least one success and one failure run to train")
+    counts = {label: sum(example.label == label for example in examples)
+              for label in (SUCCESS, FAILURE)}
+    if min(counts.values()) < MIN_RUNS_PER_CLASS:  # leaving one out would leave one class
+        raise LabelsError(
+            f"{counts[SUCCESS]} success and {counts[FAILURE]} failure runs are too few: "
+            f"training needs at least {MIN_RUNS_PER_CLASS} runs of each class (leave-one-out "
+            "must still see both classes)", hint="label more runs of the smaller class")
     started = time.perf_counter()
     directory = Path(model_dir)
     with writer_lock(directory):
+        if not directory.exists():  # checked under the lock: no writer is mid-swap
+            raise ModelError("no model directory", path=directory,
+                             hint=f"run `mapcli fit-demo DEMO.mcap -m {directory}` first")
         snapshot = read_model(directory)
         demos: dict[str, Demo] = {}
         rows: list[np.ndarray] = []
