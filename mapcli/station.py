@@ -325,11 +325,12 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
 
     _check_kind(kind)
     classes = {example.label for example in examples}
+    sources = {example.source for example in examples}
+    source = next(iter(sources)) if len(sources) == 1 else None  # the labels file, if one
     if len(classes) < 2:
         present = next(iter(classes), "none")
-        sources = {example.source for example in examples}
         raise LabelsError(f"all {len(examples)} training runs are labelled {present!r}",
-                          path=sources.pop() if len(sources) == 1 else None,
+                          path=source,
                           hint="label at least one success and one failure run to train")
     counts = {label: sum(example.label == label for example in examples)
               for label in (SUCCESS, FAILURE)}
@@ -337,7 +338,8 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
         raise LabelsError(
             f"{counts[SUCCESS]} success and {counts[FAILURE]} failure runs are too few: "
             f"training needs at least {MIN_RUNS_PER_CLASS} runs of each class (leave-one-out "
-            "must still see both classes)", hint="label more runs of the smaller class")
+            "must still see both classes)", path=source,
+            hint="label more runs of the smaller class")
     started = time.perf_counter()
     directory = Path(model_dir)
     with writer_lock(directory):

@@ -480,7 +480,7 @@ def test_empty_and_foreign_files(tmp_path: Path) -> None:
     text.write_text("hello, this is not a log\n")
     with pytest.raises(LogError) as error:
         inspect_log(text)
-    assert str(error.value) == (f"{text}: not an MCAP file (starts with b'hello, t'); pass an "
+    assert str(error.value) == (f"{text}: not an MCAP file (starts with \"hello, t\"); pass an "
                                 ".mcap file or a rosbag2 directory with MCAP storage")
     bag = tmp_path / "run.bag"
     bag.write_bytes(b"#ROSBAG V2.0\n" + bytes(100))
@@ -518,9 +518,12 @@ def test_truncated_before_any_message(tmp_path: Path, demo: Arrays) -> None:
     with pytest.raises(TruncatedLogError) as error:
         read_log(path)
     assert error.value.readable == 0
-    with pytest.raises(TruncatedLogError, match=r"only the first 0 messages are readable: too "
-                                                r"few to use \(no wrench stream found"):
-        read_log(path, recover=True)
+    for recover in (False, True):  # --recover cannot help, so it is not advised
+        with pytest.raises(TruncatedLogError) as error:
+            read_log(path, recover=recover)
+        assert str(error.value).endswith(
+            "no message is readable, so there is nothing to recover; copy the log again or "
+            "record the step again")
 
 
 def test_truncated_summary_keeps_all_data(tmp_path: Path, demo: Arrays) -> None:

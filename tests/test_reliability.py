@@ -282,10 +282,12 @@ BAD_LOGS: dict[str, tuple[LogBuilder, tuple[str, ...]]] = {
     "missing": (lambda ws: ws.path("never_written.mcap"),
                 ("no such file or directory", "pass an .mcap file")),
     "cut_in_magic": (lambda ws: ws.write("cut_magic.mcap", ws.good.read_bytes()[:5]),
-                     ("damaged log: truncated at byte 5 of 5", "only the first 0 messages",
-                      "pass --recover")),
+                     ("damaged log: truncated at byte 5 of 5 (ends inside a record); no message "
+                      "is readable, so there is nothing to recover; copy the log again or "
+                      "record the step again",)),
     "cut_in_header": (lambda ws: ws.write("cut_header.mcap", ws.good.read_bytes()[:30]),
-                      ("damaged log:", "only the first 0 messages", "pass --recover")),
+                      ("damaged log: truncated at byte 30 of 30 (ends inside a HEADER record); "
+                       "no message is readable, so there is nothing to recover",)),
     "cut_in_chunk_0.1": (_truncated(0.1), ("damaged log: truncated at byte",
                                             "messages are readable", "pass --recover")),
     "cut_in_chunk_0.5": (_truncated(0.5), ("damaged log: truncated at byte",
@@ -296,7 +298,7 @@ BAD_LOGS: dict[str, tuple[LogBuilder, tuple[str, ...]]] = {
                                                "only the first 601 messages are readable",
                                                "pass --recover")),
     "corrupt_chunk_crc": (_crc_chunk, ("damaged log: corrupt at byte",
-                                       "crc validation failed in Chunk", "pass --recover")),
+                                       "a record fails its CRC check", "pass --recover")),
     "corrupt_chunk_zstd": (_zstd_chunk, ("damaged log: corrupt at byte", "pass --recover")),
     "corrupt_no_crc_length": (_no_crc_length, ("cannot be decoded", "the log is corrupt")),
     "corrupt_no_crc_value": (_no_crc_exponent, ("hold implausible values",
@@ -413,7 +415,8 @@ def _labels(text: str) -> Callable[[Workspace], Path]:
 
 
 def _labels_with_truncated_log(ws: Workspace) -> Path:
-    path = _labels("log,label\nrep_01.mcap,success\nrep_05.mcap,failure\ncut.mcap,failure\n")(ws)
+    path = _labels("log,label\nrep_01.mcap,success\nrep_02.mcap,success\nrep_05.mcap,failure\n"
+                   "cut.mcap,failure\n")(ws)
     data = ws.good.read_bytes()
     (path.parent / "cut.mcap").write_bytes(data[: len(data) // 2])
     return path
@@ -439,6 +442,9 @@ BAD_LABELS: dict[str, tuple[Callable[[Workspace], Path], tuple[str, ...]]] = {
     "one_class": (_labels("log,label\nrep_01.mcap,success\nrep_02.mcap,pass\n"),
                   ("all 2 training runs are labelled 'success'",
                    "label at least one success and one failure run")),
+    "one_run_per_class": (_labels("log,label\nrep_01.mcap,success\nrep_05.mcap,failure\n"),
+                          ("1 success and 1 failure runs are too few: training needs at least "
+                           "2 runs of each class", "label more runs of the smaller class")),
     "a_truncated_log": (_labels_with_truncated_log, ("cut.mcap: damaged log",
                                                      "pass --recover")),
 }
@@ -582,9 +588,17 @@ class Call:
     cwd: Path | None = None
 
     def lines(self) -> tuple[list[str], list[dict[str, Any]]]:
+        """The ``Error:`` lines on stderr and the JSON records on stdout."""
         assert self.result is not None and "Traceback" not in self.result.stderr
-        return (self.result.stderr.splitlines(),
+        stderr = self.result.stderr.splitlines()
+        assert all(line.startswith(("Error: ", "Warning: ")) for line in stderr), stderr
+        return ([line for line in stderr if line.startswith("Error: ")],
                 [json.loads(line) for line in self.result.stdout.splitlines()])
+
+    def warnings(self) -> list[str]:
+        """The ``Warning:`` lines on stderr."""
+        assert self.result is not None
+        return [line for line in self.result.stderr.splitlines() if line.startswith("Warning: ")]
 
     def assert_nothing_written(self) -> None:
         assert self.cwd is not None
@@ -711,6 +725,9 @@ def recovered_lines(outcomes: Outcomes) -> dict[str, Any]:
     stderr, records = call.lines()
     names = RECOVERED + RECOVER_REFUSED
     assert len(records) == len(names) and len(stderr) == len(RECOVER_REFUSED)
+    # Without --quiet each JSON line's warnings also go to stderr, one `Warning:` line each.
+    assert call.warnings() == [f"Warning: {record['log']}: {warning}" for record in records
+                               for warning in record.get("warnings", ())]
     call.assert_nothing_written()
     return {"records": dict(zip(names, records, strict=True)),
             "stderr": dict(zip(RECOVER_REFUSED, stderr, strict=True))}
@@ -734,7 +751,8 @@ def test_recover_refuses_when_too_little_is_left(outcomes: Outcomes,
                                                  name: str) -> None:
     line = recovered_lines["stderr"][name]
     assert line.startswith(f"Error: {outcomes.logs[name]}: damaged log")
-    assert "too few" in line and line.endswith("; copy or record the log again")
+    assert "nothing to recover" in line and "--recover" not in line
+    assert line.endswith("; copy the log again or record the step again")
     assert recovered_lines["records"][name]["error"] == line.removeprefix("Error: ")
 
 
@@ -828,13 +846,19 @@ def test_truncation_at_every_offset_refuses_or_recovers_a_prefix(
             read_log(path)
         readable = error.value.readable
         assert readable >= last_readable  # more bytes never read fewer messages
-        assert f"only the first {readable} messages are readable" in str(error.value)
+        assert (f"only the first {readable} messages are readable" if readable
+                else "no message is readable") in str(error.value)
         last_readable = readable
+        advised = str(error.value).endswith("; pass --recover to use them")
         try:
             streams = read_log(path, recover=True)
-        except TruncatedLogError as too_few:
-            assert "too few to use" in str(too_few)
+        except TruncatedLogError as too_few:  # then --recover was not advised
+            assert not advised and "--recover" not in str(too_few), (cut, str(error.value))
+            assert str(too_few) == str(error.value)
+            assert "too few to recover a run from" in str(too_few) or (
+                "nothing to recover" in str(too_few))
             continue
+        assert advised, (cut, str(error.value))  # --recover works wherever it is advised
         assert streams.recovered
         n, m = len(streams.wrench.t_ns), len(streams.pose.t_ns)
         np.testing.assert_array_equal(streams.wrench.values, arrays["wrench"][:n])
