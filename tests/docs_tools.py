@@ -159,6 +159,24 @@ def normalize(text: str) -> list[str]:
     return lines
 
 
+# Not the repository's content: tools' caches and the developer's environment.
+_NOT_REPO = {".git", ".venv", "__pycache__", ".pytest_cache", ".mypy_cache", ".ruff_cache",
+             ".hypothesis", "build", "dist"}
+
+
+def repo_listing() -> dict[str, tuple[int, int]]:
+    """Every file and link under the repository (tools' caches aside) -> (size, mtime ns):
+    what `git status` would see change, without needing git."""
+    found: dict[str, tuple[int, int]] = {}
+    for here, dirs, files in os.walk(ROOT):
+        dirs[:] = [d for d in dirs if d not in _NOT_REPO and not d.endswith(".egg-info")]
+        for name in files + [d for d in dirs if os.path.islink(os.path.join(here, d))]:
+            path = os.path.join(here, name)
+            stat = os.lstat(path)
+            found[os.path.relpath(path, ROOT)] = (stat.st_size, stat.st_mtime_ns)
+    return found
+
+
 def run_examples(folder: Path) -> list[tuple[Block, str]]:
     """Run every block of the runnable docs in order in ``folder``."""
     env = example_env()

@@ -65,11 +65,24 @@ def examples(tmp_path_factory):
         pytest.skip("sample_logs/ not generated (mapcli simulate sample_logs --seed 0)")
     folder = tmp_path_factory.mktemp("docs")
     (folder / "sample_logs").symlink_to(docs_tools.ROOT / "sample_logs")
-    return folder, docs_tools.run_examples(folder)
+    before = docs_tools.repo_listing()
+    results = docs_tools.run_examples(folder)
+    return folder, results, before, docs_tools.repo_listing()
+
+
+def test_following_the_docs_leaves_the_repository_as_it_was(examples):
+    """The quickstart's scratch folder (a link to sample_logs/ and nothing else) holds every
+    file the documented commands make: none lands in the repository, none there changes."""
+    _, _, before, after = examples
+    added = sorted(set(after) - set(before))
+    changed = sorted(p for p in set(before) & set(after) if before[p] != after[p])
+    assert not added and not changed, f"new: {added}, changed: {changed}"
+    assert "mkdir -p ~/mapcli-tour && ln -sfn \"$PWD/sample_logs\" ~/mapcli-tour/sample_logs" \
+        in (docs_tools.DOCS / "quickstart.md").read_text()
 
 
 def test_documented_commands_print_what_the_docs_show(examples):
-    _, results = examples
+    _, results, _, _ = examples
     assert any(block.doc.name == "quickstart.md" for block, _ in results)
     assert any(block.doc.name == "station.md" for block, _ in results)
     for block, output in results:
@@ -82,7 +95,7 @@ def test_documented_commands_print_what_the_docs_show(examples):
 
 
 def test_documented_pictures_come_from_the_documented_commands(examples):
-    folder, _ = examples
+    folder, *_ = examples
     for source, target in docs_tools.PICTURES.items():
         made, shipped = folder / source, docs_tools.DOCS / target
         assert made.exists(), f"the documented commands no longer write {source}"
