@@ -671,10 +671,14 @@ def _bad_value(error: Any) -> str:
     return f"has an invalid value ({error.message})"
 
 
-def _usage_message(error: Any) -> str:
+def _usage_message(error: Any, args: list[str]) -> str:
     """One line for a usage error: what is wrong, naming the option, and where to look."""
     ctx = error.ctx
     command = ctx.command_path if ctx is not None else "mapcli"
+    if command == "mapcli":  # an error while parsing a command's options has no context
+        named = [arg for arg in args if arg in ("ingest", "info", "fit-demo", "train", "assess",
+                                                "evaluate", "simulate")]
+        command = f"mapcli {named[0]}" if named else command
     see = f"see `{command} --help`"
     if isinstance(error, click_errors.NoSuchOption):
         guess = (f" (did you mean {' or '.join(sorted(error.possibilities))}?)"
@@ -693,7 +697,7 @@ def _usage_message(error: Any) -> str:
 
 
 def _usage_error(error: Any, args: list[str]) -> NoReturn:
-    message = " ".join(_usage_message(error).split())
+    message = " ".join(_usage_message(error, args).split())
     _stderr(f"Error: {message}")
     if "--json" in args[: args.index("--") if "--" in args else None]:
         sys.stdout.write(json.dumps({"error": message}) + "\n")
