@@ -74,6 +74,25 @@ class RunError(MapcliError):
     """A run whose data cannot be normalized (non-finite, too short, no overlap...)."""
 
 
+class SensorFaultError(RunError):
+    """A run whose wrench axes are constant although they carried signal in the demo.
+
+    Args:
+        axes: the dead axes' names, e.g. ``("tz",)``.
+        values: their constant values, as text (``"0.0"``), one per axis.
+        path: the run's log, if known.
+    """
+
+    def __init__(self, axes: tuple[str, ...], values: tuple[str, ...], *,
+                 path: str | PathLike[str] | None = None) -> None:
+        self.axes = axes
+        one = len(axes) == 1
+        super().__init__(
+            f"wrench {'axis' if one else 'axes'} {', '.join(axes)} {'is' if one else 'are'} "
+            f"constant ({', '.join(values)}) in this run but carried signal in the demo: "
+            "check the force/torque sensor", path=path)
+
+
 class FitError(MapcliError):
     """A run on which a wrench model cannot be fitted (e.g. constant wrench)."""
 

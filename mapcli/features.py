@@ -1,6 +1,9 @@
 """Similarity features between a demonstration's and a run's wrench GPs (seed eqs. 5-6).
 
-Three kinds, one value per wrench axis k (:data:`~mapcli.wrench_models.AXES`):
+Three kinds, one value per modelled wrench axis k: all six of
+:data:`~mapcli.wrench_models.AXES`, or the demo's live axes when some are constant
+in the demo (a 3-axis force sensor: ``fx fy fz``); the sums below run over the
+modelled axes only.
 
 ``paper`` (the seed, eqs. 5-6)
     The Hellinger distance between the two zero-mean GPs, i.e. between
@@ -14,7 +17,7 @@ Three kinds, one value per wrench axis k (:data:`~mapcli.wrench_models.AXES`):
     The seed prints ``sqrt(1/2 |K1 + K2|)`` in the denominator; for N x N
     matrices the Hellinger distance needs ``|(K1 + K2)/2|^(1/2)`` (otherwise
     it is not bounded by 1), which is what is computed. If every ``h_k`` is 0
-    (a model against itself), ``m_k = 1/6``.
+    (a model against itself), ``m_k = 1/n`` for ``n`` modelled axes.
 
 ``bhattacharyya``
     The unnormalised Bhattacharyya distance of the same two Gaussians,
@@ -62,7 +65,6 @@ from scipy.linalg import solve_triangular
 
 from mapcli.errors import FitError, UsageError
 from mapcli.wrench_models import (
-    AXES,
     AxisGP,
     WrenchModel,
     cholesky,
@@ -129,21 +131,23 @@ def _hellinger_from_log_affinity(log_bc: float) -> float:
 
 
 def similarity_features(demo: WrenchModel, run: WrenchModel, kind: str) -> np.ndarray:
-    """The six similarity features of a run against the demonstration.
+    """The similarity features of a run against the demonstration, one per modelled axis.
 
     Args:
         demo: the demonstration's wrench model.
-        run: the run's wrench model, DTW-aligned onto the demo's N steps.
+        run: the run's wrench model, DTW-aligned onto the demo's N steps, of the
+            same axes (:attr:`~mapcli.wrench_models.WrenchModel.axis_names`).
         kind: one of :data:`FEATURE_KINDS` (see the module notes).
 
     Returns:
-        ndarray of shape (6,), in :data:`~mapcli.wrench_models.AXES` order:
-        ``m_k`` (eq. 6) for ``paper``, ``-ln BC_k`` for ``bhattacharyya``,
-        ``D_B`` of the posteriors for ``predictive``.
+        ndarray of shape (n_axes,), in ``demo.axis_names`` order (all six
+        :data:`~mapcli.wrench_models.AXES` for a six-axis demo): ``m_k`` (eq. 6)
+        for ``paper``, ``-ln BC_k`` for ``bhattacharyya``, ``D_B`` of the
+        posteriors for ``predictive``.
 
     Raises:
         UsageError: unknown ``kind``.
-        FitError: the two models have different numbers of steps.
+        FitError: the two models have different numbers of steps or different axes.
     """
     if kind not in FEATURE_KINDS:
         raise UsageError(f"unknown feature kind {kind!r}; choose one of "
@@ -151,17 +155,22 @@ def similarity_features(demo: WrenchModel, run: WrenchModel, kind: str) -> np.nd
     if demo.n_steps != run.n_steps:
         raise FitError(f"the run has {run.n_steps} time steps and the demonstration "
                        f"{demo.n_steps}; align the run onto the demonstration with DTW first")
+    if demo.axis_names != run.axis_names:
+        raise FitError(f"the run models wrench axes {' '.join(run.axis_names)} and the "
+                       f"demonstration {' '.join(demo.axis_names)}; fit the run on the "
+                       "demonstration's axes")
+    n_axes = len(demo.axes)
     with single_threaded_blas():
         if kind == "predictive":
-            return np.array([_predictive_distance(demo, run, k) for k in range(len(AXES))])
+            return np.array([_predictive_distance(demo, run, k) for k in range(n_axes)])
         log_bc = np.array([_log_affinity(demo.covariance(k), run.covariance(k))
-                           for k in range(len(AXES))])
+                           for k in range(n_axes)])
     if kind == "bhattacharyya":
         return np.maximum(-log_bc, 0.0)
     h = np.array([_hellinger_from_log_affinity(float(v)) for v in log_bc])   # eq. 5
     total = float(h.sum())
     if total == 0.0:
-        return np.full(len(AXES), 1.0 / len(AXES))
+        return np.full(n_axes, 1.0 / n_axes)
     return h / total                                                         # eq. 6
 
 

@@ -24,11 +24,21 @@ def _table(*columns: str, title: str | None = None) -> Any:
     return table
 
 
+def axes_text(live: Any) -> str:
+    """``fx fy fz (tx ty tz constant in the demo, not modelled)``, or the six axes."""
+    live = tuple(live)
+    dead = [a for a in AXES if a not in live]
+    note = f" ({' '.join(dead)} constant in the demo, not modelled)" if dead else ""
+    return " ".join(live) + note
+
+
 def demo_fit(console: Any, result: Any) -> None:
     console.print(f"Fitted demo [bold]{result.name}[/bold] from {result.source} into "
                   f"{result.model_dir} ({result.n_steps} steps, {result.elapsed_s:.2f} s)")
     console.print(f"input scaling: t / {result.scaling.t_scale:.4g} s, "
                   f"x / {result.scaling.x_scale:.4g} m")
+    if result.dead_axes:
+        console.print(f"axes: {axes_text(a.axis for a in result.axes)}")
     table = _table("axis", "theta0", "theta1", "sigma2", "log lik")
     for axis in result.axes:
         table.add_row(axis.axis, f"{axis.theta0:.4g}", f"{axis.theta1:.4g}",
@@ -46,7 +56,7 @@ def train_summary(console: Any, summary: Any) -> None:
     c = summary.loo_confusion
     console.print(f"leave-one-out confusion (rows actual, cols predicted success/failure): "
                   f"success [{c[0, 0]} {c[0, 1]}]  failure [{c[1, 0]} {c[1, 1]}]")
-    table = _table("class", *AXES, title="feature means per class")
+    table = _table("class", *summary.axes, title="feature means per class")
     for label, means in summary.feature_means.items():
         table.add_row(label, *(f"{v:.4g}" for v in means))
     console.print(table)
@@ -63,10 +73,13 @@ class AssessTable:
         self.rows.append(result)
 
     def print(self) -> None:
-        table = _table("log", "verdict", "p(success)", *AXES, "s")
+        # One model per batch, so every assessed row has the same (the demo's live) axes.
+        axes = next((r.axes for r in self.rows if not hasattr(r, "error")), AXES)
+        table = _table("log", "verdict", "p(success)", *axes, "s")
         for r in self.rows:
             if hasattr(r, "error"):
-                table.add_row(r.log, "[bold yellow]ERROR[/bold yellow]", "", *[""] * 6, "")
+                table.add_row(r.log, "[bold yellow]ERROR[/bold yellow]", "", *[""] * len(axes),
+                              "")
                 continue
             verdict = "[bold green]PASS[/]" if r.verdict == "pass" else "[bold red]FAIL[/]"
             table.add_row(r.log, verdict, f"{r.p_success:.3f}",
@@ -115,6 +128,9 @@ def model_info(console: Any, snapshot: Any, this_version: str = "") -> None:
         console.print(f"  source       {source.get('path')} (sha256 "
                       f"{str(source.get('sha256'))[:12]}…)")
         console.print(f"  steps        {demo.get('n_steps')}, goal from {demo.get('goal_source')}")
+        axes = demo.get("axes", AXES)
+        ok = isinstance(axes, list | tuple) and all(isinstance(a, str) for a in axes)
+        console.print(f"  axes         {axes_text(axes) if ok else f'damaged entry {axes!r}'}")
         console.print(f"  input scales t / {scaling.get('t_scale', float('nan')):.4g} s, "
                       f"x / {scaling.get('x_scale', float('nan')):.4g} m")
         console.print(f"  ingest       {_settings_text(demo.get('ingest'))}")

@@ -1,6 +1,7 @@
 """Report pictures (PNG) for people at a QA station: one per assessed log, one per training.
 
-An assessment report shows, for each of the six wrench axes, the run (DTW-aligned
+An assessment report shows, for each modelled wrench axis (all six, or the demo's
+live ones; an axis constant in the demo gets a cell saying so), the run (DTW-aligned
 onto the demo's time steps) against the demonstration's GP: its posterior mean
 and a 2-sigma band (seed eqs. 1-4, noise included), so the eye finds where the
 part's forces left the demonstration's. Beside each axis, the run's similarity
@@ -35,7 +36,7 @@ import numpy as np
 
 from mapcli.errors import MapcliError, ModelError, UsageError
 from mapcli.labels import FAILURE, SUCCESS
-from mapcli.wrench_models import AXES, WrenchModel, cholesky, kernel_matrix
+from mapcli.wrench_models import AXES, WrenchModel, axis_columns, cholesky, kernel_matrix
 
 PLOT_HINT = "pip install 'mapcli[plot]'"
 UNITS = ("N", "N", "N", "N·m", "N·m", "N·m")
@@ -74,21 +75,24 @@ class DemoBand:
 
     Attributes:
         t_s: ndarray of shape (n_steps,), the demo's time steps, seconds.
-        wrench: ndarray of shape (n_steps, 6), the demo's measured wrench (N, N·m).
-        mean: ndarray of shape (n_steps, 6), the posterior mean of ``f_k``.
-        std: ndarray of shape (n_steps, 6), the predictive standard deviation
+        wrench: ndarray of shape (n_steps, n_axes), the demo's measured wrench (N, N·m)
+            on the modelled axes.
+        mean: ndarray of shape (n_steps, n_axes), the posterior mean of ``f_k``.
+        std: ndarray of shape (n_steps, n_axes), the predictive standard deviation
             ``sqrt(var f_k + sigma2_k)``: where a repeat of the demo's
             measurements would lie.
+        axes: the modelled axes, one per column (all six of AXES by default).
     """
 
     t_s: np.ndarray
     wrench: np.ndarray
     mean: np.ndarray
     std: np.ndarray
+    axes: tuple[str, ...] = AXES
 
 
 def demo_band(t_s: np.ndarray, model: WrenchModel) -> DemoBand:
-    """Posterior mean and predictive std of the six demo GPs at their own inputs.
+    """Posterior mean and predictive std of the demo's GPs at their own inputs.
 
     For axis k with ``K = K_k`` (eq. 3, noise included) and ``K_f`` the noise-free
     kernel: ``mean = K_f K^-1 w_k`` and ``var = diag(K_f - K_f K^-1 K_f) + sigma2_k``
@@ -101,8 +105,8 @@ def demo_band(t_s: np.ndarray, model: WrenchModel) -> DemoBand:
     from scipy.linalg import solve_triangular
 
     n = model.n_steps
-    mean = np.empty((n, len(AXES)))
-    std = np.empty((n, len(AXES)))
+    mean = np.empty((n, len(model.axes)))
+    std = np.empty((n, len(model.axes)))
     for k, gp in enumerate(model.axes):
         lower = cholesky(model.covariance(k))[0]
         cross = kernel_matrix(model.inputs, model.inputs, gp.theta0, gp.theta1)   # (N, N)
@@ -112,7 +116,7 @@ def demo_band(t_s: np.ndarray, model: WrenchModel) -> DemoBand:
         latent = np.maximum(gp.theta0 - np.sum(v * v, axis=0), 0.0)
         std[:, k] = np.sqrt(latent + gp.sigma2)
     return DemoBand(np.asarray(t_s, dtype=float), np.asarray(model.wrench, dtype=float),
-                    mean, std)
+                    mean, std, model.axis_names)
 
 
 @dataclass(frozen=True)
@@ -120,11 +124,12 @@ class TrainingSet:
     """What the classifier was trained on (from ``classifier.joblib``).
 
     Attributes:
-        features: ndarray of shape (n_runs, 6), in AXES order.
+        features: ndarray of shape (n_runs, n_axes), one column per axis of ``axes``.
         labels: ``"success"`` / ``"failure"`` per run.
         logs: the training logs' paths, as given to ``train``.
         loo_p_success: ndarray of shape (n_runs,), leave-one-out p(success).
         feature_kind: the feature kind.
+        axes: the modelled axes (all six of AXES by default).
     """
 
     features: np.ndarray
@@ -132,6 +137,7 @@ class TrainingSet:
     logs: tuple[str, ...]
     loo_p_success: np.ndarray
     feature_kind: str
+    axes: tuple[str, ...] = AXES
 
 
 def training_set(model_dir: str | os.PathLike[str]) -> TrainingSet:
@@ -153,11 +159,13 @@ def training_set(model_dir: str | os.PathLike[str]) -> TrainingSet:
         logs = tuple(str(entry.get("path", "")) for entry in payload.get("logs", []))
         loo = np.asarray(payload.get("loo_p_success", [np.nan] * len(labels)), dtype=float)
         kind = str(payload["feature_kind"])
+        axes = tuple(str(a) for a in payload.get("axes", AXES))
+        axis_columns(axes)
     except Exception as exc:
         raise ModelError(f"the classifier's training data cannot be read "
                          f"({type(exc).__name__})", path=snapshot.path,
                          hint="retrain: run `mapcli train` again") from None
-    if features.ndim != 2 or features.shape != (len(labels), len(AXES)):
+    if features.ndim != 2 or features.shape != (len(labels), len(axes)):
         raise ModelError(f"the classifier's training features have shape {features.shape} "
                          f"for {len(labels)} labels", path=snapshot.path,
                          hint="retrain: run `mapcli train` again")
@@ -165,7 +173,7 @@ def training_set(model_dir: str | os.PathLike[str]) -> TrainingSet:
         logs = tuple("" for _ in labels)
     if loo.shape != (len(labels),):
         loo = np.full(len(labels), np.nan)
-    return TrainingSet(features, labels, logs, loo, kind)
+    return TrainingSet(features, labels, logs, loo, kind, axes)
 
 
 @dataclass(frozen=True)
@@ -175,10 +183,11 @@ class AssessView:
     Attributes:
         assessment: the :class:`~mapcli.station.Assessment`.
         threshold: p(success) below which the part fails.
-        run_wrench: ndarray of shape (n_steps, 6), the run DTW-aligned onto the demo.
+        run_wrench: ndarray of shape (n_steps, n_axes), the run DTW-aligned onto the
+            demo, on the demo's modelled axes (``band.axes``).
         band: the demo GP's posterior (:class:`DemoBand`).
         training: the classifier's training set (:class:`TrainingSet`).
-        votes: ndarray of shape (6,), per-axis ``ln N(m_k | success) - ln N(m_k | failure)``
+        votes: ndarray of shape (n_axes,), per-axis ``ln N(m_k | success) - ln N(m_k | failure)``
             (eq. 7): positive axes speak for success, negative ones for failure.
         dtw_mean_cost_m: the DTW alignment's mean cost (metres of position mismatch).
     """
@@ -193,7 +202,8 @@ class AssessView:
 
 
 def axis_votes(classifier: Any, features: Sequence[float]) -> np.ndarray:
-    """Per-axis log-likelihood ratio ``ln N(m_k|success) - ln N(m_k|failure)`` (eq. 7). (6,)"""
+    """Per-axis log-likelihood ratio ``ln N(m_k|success) - ln N(m_k|failure)`` (eq. 7).
+    (n_axes,)"""
     x = np.asarray(features, dtype=float)
     s, f = classifier.classes.index(SUCCESS), classifier.classes.index(FAILURE)
 
@@ -223,8 +233,10 @@ def assessment_view(assessor: Any, assessment: Any, *, threshold: float, recover
     run = prepare_run(assessment.log, demo, recover=recover)
     alignment = run.meta.get("alignment") or {}
     cost = alignment.get("dtw_mean_cost_m")
+    wrench = np.asarray(run.wrench)
     return AssessView(
-        assessment=assessment, threshold=threshold, run_wrench=np.asarray(run.wrench),
+        assessment=assessment, threshold=threshold,
+        run_wrench=wrench[:, list(axis_columns(demo.axes))],
         band=band if band is not None else demo_band(demo.run.t, demo.model),
         training=training if training is not None else training_set(assessor.model_dir),
         votes=axis_votes(assessor.classifier, assessment.features),
@@ -402,8 +414,12 @@ def draw_assessment(view: AssessView, path: str | os.PathLike[str]) -> Path:
     band, run = view.band, view.run_wrench
     training = view.training
     handles: dict[str, Any] = {}
-    for k in range(len(AXES)):
-        row, col = divmod(k, 3)
+    for j, axis in enumerate(AXES):
+        row, col = divmod(j, 3)
+        if axis not in band.axes:
+            _not_modelled(figure.add_subplot(outer[row, col]), j)
+            continue
+        k = band.axes.index(axis)  # its column in the band, the run and the features
         cell = outer[row, col].subgridspec(1, 2, width_ratios=[4.0, 1.2], wspace=0.32)
         ax = figure.add_subplot(cell[0])
         lo = band.mean[:, k] - 2 * band.std[:, k]
@@ -423,10 +439,10 @@ def draw_assessment(view: AssessView, path: str | os.PathLike[str]) -> Path:
                                         color=FAIL_COLOUR, zorder=4,
                                         label="run off the band")
         share = float(outside.mean())
-        ax.set_title(f"{AXIS_NAMES[k]} ({UNITS[k]})", fontsize=16, loc="left",
+        ax.set_title(f"{AXIS_NAMES[j]} ({UNITS[j]})", fontsize=16, loc="left",
                      fontweight="bold")
         ax.set_title(f"off band {share:.0%}", fontsize=12, loc="right", color="#444444")
-        ax.set_ylabel(f"{'force' if k < 3 else 'torque'} ({UNITS[k]})", fontsize=12)
+        ax.set_ylabel(f"{'force' if j < 3 else 'torque'} ({UNITS[j]})", fontsize=12)
         if row == 1:
             ax.set_xlabel("time along the demonstration (s)", fontsize=12)
         ax.tick_params(labelsize=11)
@@ -473,6 +489,13 @@ def draw_assessment(view: AssessView, path: str | os.PathLike[str]) -> Path:
     return _save(figure, Path(path))
 
 
+def _not_modelled(ax: Any, j: int) -> None:
+    """The cell of an axis that was constant in the demo: said, not drawn."""
+    ax.set_axis_off()
+    ax.text(0.5, 0.5, f"{AXIS_NAMES[j]}: constant in the demo,\nnot modelled", fontsize=14,
+            ha="center", va="center", color="#666666", transform=ax.transAxes)
+
+
 def draw_error(log: str, error: str, path: str | os.PathLike[str]) -> Path:
     """Write the picture of a log that could not be assessed (exit code 2)."""
     figure = _figure()
@@ -502,13 +525,17 @@ def draw_training(summary: Any, training: TrainingSet, path: str | os.PathLike[s
     grid = figure.add_gridspec(2, 5, left=0.07, right=0.985, bottom=0.09, top=0.78,
                                width_ratios=[1, 1, 1, 0.05, 1.7], wspace=0.4, hspace=0.4)
     rng = np.random.default_rng(_JITTER_SEED)
-    for k in range(len(AXES)):
-        row, col = divmod(k, 3)
+    for j, axis in enumerate(AXES):
+        row, col = divmod(j, 3)
         ax = figure.add_subplot(grid[row, col])
+        if axis not in training.axes:
+            _not_modelled(ax, j)
+            continue
+        k = training.axes.index(axis)
         _strip(ax, training.features[:, k], training.labels, rng)
         _feature_scale(ax, training.features[:, k])
         ax.set_xticks([0, 1], ["success", "failure"])
-        ax.set_title(f"{AXIS_NAMES[k]} feature", fontsize=14, fontweight="bold")
+        ax.set_title(f"{AXIS_NAMES[j]} feature", fontsize=14, fontweight="bold")
         ax.tick_params(labelsize=11)
         ax.grid(alpha=0.3, axis="y")
         if col == 0:

@@ -5,6 +5,12 @@ reproduction ingest it, DTW-align it to the demo, fit its six GPs and compute
 the similarity features against the demo's; fit Gaussian Naive Bayes on them
 (``train``). Apply: the same for one new run, then p(success) (``assess``).
 
+Axes that are constant in the demo (a 3-axis force sensor's torques) are not
+modelled: the demo's GPs, every run's GPs, the features and the classifier cover
+the demo's live axes only, listed as ``"axes"`` in the demo's manifest entry (no
+such key: all six, which keeps six-axis models as they were). A run in which a
+live axis of the demo is constant is a sensor fault (:class:`SensorFaultError`).
+
 Nothing here prints; every operator-facing problem is a :class:`MapcliError`.
 """
 
@@ -24,7 +30,7 @@ import numpy as np
 from mapcli import __version__
 from mapcli.alignment import align_run
 from mapcli.classifier import NaiveBayes
-from mapcli.errors import LabelsError, MapcliError, ModelError, UsageError
+from mapcli.errors import LabelsError, MapcliError, ModelError, SensorFaultError, UsageError
 from mapcli.features import DEFAULT_FEATURE_KIND, FEATURE_KINDS, similarity_features
 from mapcli.labels import FAILURE, SUCCESS, LabelledLog
 from mapcli.model_store import (
@@ -53,9 +59,12 @@ from mapcli.wrench_models import (
     AxisGP,
     InputScaling,
     WrenchModel,
+    axis_columns,
     embed_inputs,
     fit_wrench_model,
+    is_constant,
     job_count,
+    live_axes,
 )
 
 KERNEL = "theta0*exp(-theta1/2*(|dt|^2+|dx|^2+1-<q,q'>^2)) + sigma2*I"
@@ -104,6 +113,11 @@ class Demo:
     settings: IngestSettings
     fingerprint: str  # sha256 of its wrench_model.joblib
 
+    @property
+    def axes(self) -> tuple[str, ...]:
+        """The modelled (live) wrench axes, e.g. ``("fx", "fy", "fz")``."""
+        return self.model.axis_names
+
 
 @dataclass(frozen=True)
 class DemoFit:
@@ -118,6 +132,7 @@ class DemoFit:
     warnings: tuple[str, ...]
     classifier_stale: bool  # True when the classifier was trained against this demo before
     elapsed_s: float
+    dead_axes: tuple[str, ...] = ()  # constant in the demo, so not modelled
 
 
 def _wrench_model_payload(model: WrenchModel) -> dict[str, Any]:
@@ -128,11 +143,31 @@ def _wrench_model_payload(model: WrenchModel) -> dict[str, Any]:
     }
 
 
-def _wrench_model_from_payload(payload: Mapping[str, Any], run: Run) -> WrenchModel:
+def _wrench_model_from_payload(payload: Mapping[str, Any], run: Run,
+                               expected: Sequence[str]) -> WrenchModel:
+    """The stored GPs on the stored run; ``expected`` are the manifest's axes."""
     scaling = InputScaling(**payload["scaling"])
     axes = tuple(AxisGP(**axis) for axis in payload["axes"])
+    names = tuple(gp.axis for gp in axes)
+    if names != tuple(expected):
+        raise ModelError(f"the wrench model holds axes {' '.join(names) or '(none)'} but the "
+                         f"manifest lists {' '.join(expected) or '(none)'}")
+    try:
+        index = axis_columns(names)
+    except MapcliError:
+        raise ModelError(f"the wrench model holds axes {' '.join(names)}, not a subsequence "
+                         f"of {' '.join(AXES)}") from None
     inputs = embed_inputs(run.t, run.position, run.orientation, scaling)
-    return WrenchModel(scaling=scaling, inputs=inputs, wrench=run.wrench, axes=axes)
+    wrench = run.wrench if names == AXES else run.wrench[:, list(index)]
+    return WrenchModel(scaling=scaling, inputs=inputs, wrench=wrench, axes=axes)
+
+
+def _manifest_axes(entry: Mapping[str, Any]) -> tuple[str, ...]:
+    """A demo's live axes from its manifest entry; no ``axes`` key means all six."""
+    axes = entry.get("axes", AXES)
+    if not isinstance(axes, list | tuple) or not all(isinstance(a, str) for a in axes):
+        raise ModelError(f"manifest.json lists the demo's axes as {axes!r}")
+    return tuple(axes)
 
 
 def load_demo(snapshot: ModelSnapshot, name: str) -> Demo:
@@ -145,7 +180,12 @@ def load_demo(snapshot: ModelSnapshot, name: str) -> Demo:
     try:
         run = run_from_bytes(snapshot.files[run_rel], snapshot.path / run_rel)
         payload = load_joblib(snapshot.files[model_rel])
-        model = _wrench_model_from_payload(payload, run)
+        try:
+            model = _wrench_model_from_payload(payload, run,
+                                               _manifest_axes(snapshot.demos[name]))
+        except ModelError as exc:
+            raise ModelError(f"demo {name!r} is damaged: {exc.message}", path=snapshot.path,
+                             hint="re-fit it with `mapcli fit-demo`") from None
         settings = IngestSettings.from_dict(snapshot.demos[name].get("ingest") or {})
     except MapcliError:
         raise
@@ -166,8 +206,10 @@ def _read_existing(model_dir: Path) -> ModelSnapshot | None:
 def fit_demo(model_dir: str | Path, source: str | Path, *, name: str = "default",
              settings: IngestSettings = IngestSettings(), goal: np.ndarray | None = None,
              jobs: int | None = None) -> DemoFit:
-    """Fit (or re-fit) a demonstration's six wrench GPs into the model directory.
+    """Fit (or re-fit) a demonstration's wrench GPs into the model directory.
 
+    One GP per live axis (:func:`~mapcli.wrench_models.live_axes`); axes constant
+    in the demo are not modelled and are listed in :attr:`DemoFit.dead_axes`.
     A classifier trained before is kept; if it was trained against *this* demo, it
     becomes stale and ``assess`` refuses until ``train`` runs again. The demo is
     read and fitted before the writers' lock is taken, so a bad demo log writes
@@ -181,8 +223,9 @@ def fit_demo(model_dir: str | Path, source: str | Path, *, name: str = "default"
                                                                        goal=goal)
     scaling = InputScaling.from_demo(run.t, run.position)
     with _naming(source):
+        live = live_axes(run.wrench)
         model = fit_wrench_model(run.t, run.position, run.orientation, run.wrench, scaling,
-                                 jobs=jobs)
+                                 jobs=jobs, axes=live)
     with writer_lock(directory):
         existing = _read_existing(directory)  # again: another writer may have swapped it
         files = dict(existing.files) if existing else {}
@@ -207,12 +250,15 @@ def fit_demo(model_dir: str | Path, source: str | Path, *, name: str = "default"
             "kernel": KERNEL,
             "fitted": now,
         }
+        if live != AXES:  # only then: six-axis entries stay as they always were
+            demos[name]["axes"] = list(live)
         manifest["demos"] = demos
         classifier = manifest.get("classifier")
         stale = bool(classifier and name in classifier.get("trained_against", {}))
         write_model(directory, manifest, files)
     return DemoFit(name, directory, str(source), run.n_steps, scaling, model.axes,
-                   run.warnings, stale, time.perf_counter() - started)
+                   run.warnings, stale, time.perf_counter() - started,
+                   tuple(a for a in AXES if a not in live))
 
 
 def _check_name(name: str) -> None:
@@ -238,10 +284,38 @@ def prepare_run(path: str | Path, demo: Demo, *, recover: bool = False) -> Run:
 
 
 def run_features(demo: Demo, run: Run, kind: str, *, jobs: int | None = None) -> np.ndarray:
-    """Fit the run's six GPs with the demo's input scaling; return its (6,) features."""
+    """Fit the run's GPs on the demo's axes with its input scaling; return the
+    (n_axes,) features, in ``demo.axes`` order.
+
+    Raises:
+        SensorFaultError: an axis live in the demo is constant in the run.
+    """
+    check_sensor(demo, run)
     model = fit_wrench_model(run.t, run.position, run.orientation, run.wrench,
-                             demo.model.scaling, jobs=jobs)
+                             demo.model.scaling, jobs=jobs, axes=demo.axes)
     return similarity_features(demo.model, model, kind)
+
+
+def check_sensor(demo: Demo, run: Run) -> None:
+    """Refuse a run whose axis is constant where the demo's carried signal: a dead
+    channel, not a part to pass or fail.
+
+    Raises:
+        SensorFaultError: naming the dead axes and their values.
+    """
+    wrench = np.asarray(run.wrench, dtype=float)
+    dead = [(a, k) for a, k in zip(demo.axes, axis_columns(demo.axes), strict=True)
+            if is_constant(wrench[:, k])]
+    if dead:
+        raise SensorFaultError(tuple(a for a, _ in dead),
+                               tuple(repr(float(f"{wrench[0, k]:.6g}")) for _, k in dead))
+
+
+def ignored_axes_with_signal(demo: Demo, run: Run) -> tuple[str, ...]:
+    """Axes constant in the demo (so not modelled) that carry signal in the run."""
+    wrench = np.asarray(run.wrench, dtype=float)
+    return tuple(a for k, a in enumerate(AXES)
+                 if a not in demo.axes and not is_constant(wrench[:, k]))
 
 
 @contextmanager
@@ -276,8 +350,9 @@ class TrainSummary:
     train_accuracy: float
     loo_accuracy: float
     loo_confusion: np.ndarray       # (2, 2) rows actual success/failure, cols predicted
-    feature_means: dict[str, np.ndarray]  # label -> (6,)
+    feature_means: dict[str, np.ndarray]  # label -> (n_axes,)
     elapsed_s: float
+    axes: tuple[str, ...] = AXES    # the features' axes (the demo's live axes)
 
 
 def _display_path(path: Path) -> str:
@@ -337,6 +412,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
             name = example.demo or demo
             if name not in demos:
                 demos[name] = load_demo(snapshot, name)
+                _check_same_axes(demos, snapshot.path)
             with _naming(example.path):
                 run = prepare_run(example.path, demos[name], recover=recover)
                 rows.append(run_features(demos[name], run, kind, jobs=jobs))
@@ -346,13 +422,14 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                 progress(example)
         labels = [example.label for example in examples]
         features = np.vstack(rows)
+        axes = next(iter(demos.values())).axes
         nb = fit_naive_bayes(features, labels)
         loo = leave_one_out(features, labels)
         train_p = nb.p_success(features)
         classifier_payload = {
             "naive_bayes": nb.to_dict(),
             "feature_kind": kind,
-            "axes": list(AXES),
+            "axes": list(axes),
             "features": features.tolist(),
             "labels": labels,
             "logs": logs,
@@ -383,8 +460,19 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
         loo_confusion=confusion(labels, loo),
         feature_means={label: features[np.array(labels) == label].mean(axis=0)
                        for label in (SUCCESS, FAILURE)},
-        elapsed_s=time.perf_counter() - started,
+        elapsed_s=time.perf_counter() - started, axes=axes,
     )
+
+
+def _check_same_axes(demos: Mapping[str, Demo], model_dir: Path) -> None:
+    """One classifier weighs one feature per axis: every demo must model the same axes."""
+    (first, a), *others = demos.items()
+    for name, other in others:
+        if other.axes != a.axes:
+            raise ModelError(f"demo {name!r} models wrench axes {' '.join(other.axes)} but "
+                             f"demo {first!r} models {' '.join(a.axes)}", path=model_dir,
+                             hint="train one classifier per sensor setup: put demos with "
+                                  "different live axes in separate models")
 
 
 # --- assessment ---------------------------------------------------------------
@@ -397,19 +485,20 @@ class Assessment:
     log: str
     verdict: str            # "pass" | "fail"
     p_success: float
-    features: tuple[float, ...]  # (6,) in AXES order
+    features: tuple[float, ...]  # (n_axes,), one per axis of ``axes``
     feature_kind: str
     demo: str
     model: str
     elapsed_s: float
     warnings: tuple[str, ...]
+    axes: tuple[str, ...] = AXES  # the demo's live (modelled) axes
 
     def to_json(self) -> dict[str, Any]:
         return {
             "log": self.log,
             "verdict": self.verdict,
             "p_success": self.p_success,
-            "features": dict(zip(AXES, self.features, strict=True)),
+            "features": dict(zip(self.axes, self.features, strict=True)),
             "feature_kind": self.feature_kind,
             "demo": self.demo,
             "model": self.model,
@@ -448,11 +537,18 @@ class Assessor:
         warnings = list(run.warnings)
         if run.meta.get("recovered"):
             warnings.append("log was damaged: assessed what could be recovered (--recover)")
+        ignored = ignored_axes_with_signal(self.demo, run)
+        if ignored:
+            one = len(ignored) == 1
+            warnings.append(f"wrench {'axis' if one else 'axes'} {' '.join(ignored)} "
+                            f"{'carries' if one else 'carry'} signal in this run but "
+                            f"{'was' if one else 'were'} constant in the demo: not assessed")
         return Assessment(
             log=str(path), verdict="pass" if p >= threshold else "fail", p_success=p,
             features=tuple(float(v) for v in features), feature_kind=self.feature_kind,
             demo=self.demo.name, model=str(self.model_dir),
-            elapsed_s=time.perf_counter() - started, warnings=tuple(warnings))
+            elapsed_s=time.perf_counter() - started, warnings=tuple(warnings),
+            axes=self.demo.axes)
 
 
 def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor:
@@ -481,6 +577,7 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
         payload = load_joblib(snapshot.files[CLASSIFIER_FILE])
         classifier = NaiveBayes.from_dict(payload["naive_bayes"])
         kind = str(payload["feature_kind"])
+        axes = tuple(str(a) for a in payload.get("axes", AXES))
     except Exception as exc:
         raise ModelError(f"classifier cannot be loaded ({type(exc).__name__})",
                          path=snapshot.path, hint=retrain) from None
@@ -491,10 +588,13 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
     if kind != entry.get("feature_kind"):
         raise ModelError(f"the classifier was trained on {kind!r} features but the manifest "
                          f"says {entry.get('feature_kind')!r}", path=snapshot.path, hint=retrain)
-    if classifier.theta.shape[1] != len(AXES):
+    if classifier.theta.shape[1] != len(axes):
         raise ModelError(f"the classifier was trained on {classifier.theta.shape[1]} features "
-                         f"per run, this mapcli computes {len(AXES)}", path=snapshot.path,
-                         hint=retrain)
+                         f"per run for {len(axes)} axes", path=snapshot.path, hint=retrain)
+    if axes != loaded.axes:
+        raise ModelError(f"the classifier was trained on wrench axes {' '.join(axes)} but demo "
+                         f"{name!r} models {' '.join(loaded.axes)}", path=snapshot.path,
+                         hint="assess against a demo with the same axes, or retrain")
     return Assessor(Path(model_dir), loaded, classifier, kind)
 
 

@@ -49,8 +49,8 @@ How a fit works (:func:`fit_axis`):
    N/2 ln(2 pi)``, which is evaluated exactly and cheaply on a grid of noise
    ratios ``r = sigma2 / theta0`` (four per decade) with the best ``theta0 =
    z^T (diag(lam) + r)^-1 z / N`` in closed form, clipped to the bounds. The
-   eigendecompositions depend on the inputs only and are shared by the six
-   axes of a run.
+   eigendecompositions depend on the inputs only and are shared by the
+   modelled axes of a run.
 
 3. **Polish.** From the cells of the best ``1 + restarts`` local maxima of that
    (theta1, r) table (plus, when the best one has its noise at the floor, the
@@ -83,6 +83,12 @@ slower than on one. joblib's threading backend was not used: its result loop
 polls every 10 ms, which cost 10-13 ms per call, half the grid stage. BLAS is
 held to one thread during a fit (:func:`single_threaded_blas`): that is fastest
 for these matrix sizes and keeps results bit-identical whatever ``jobs`` is.
+
+Constant axes: a GP cannot be fitted to an axis that never varies (a 3-axis
+force sensor's torques, published as 0). :func:`live_axes` finds the axes that
+carry signal (:func:`is_constant`, :data:`CONSTANT_TOLERANCE`); the station fits
+a demo's live axes only (``fit_wrench_model(..., axes=...)``) and every run on
+the same axes.
 """
 
 from __future__ import annotations
@@ -123,6 +129,12 @@ _THETA1_PER_DECADE = 2
 _RATIO_PER_DECADE = 4
 _MAX_ITER = 500
 _PARALLEL_MIN_STEPS = 80  # below, starting threads costs more than they save (measured)
+
+CONSTANT_TOLERANCE = 1e-9
+"""An axis is constant when ``max_n |w_n - w_0| <= CONSTANT_TOLERANCE * max(1, |w_0|)``:
+a million times below the resolution of any F/T sensor (~1e-3 N), so only a channel
+that is published as one fixed number (a 3-axis sensor's torques, a dead channel) is
+caught, up to the rounding of resampling."""
 
 _BLAS: ThreadpoolController | None = None  # see single_threaded_blas
 
@@ -199,13 +211,14 @@ class AxisGP:
 
 @dataclass(frozen=True, eq=False)
 class WrenchModel:
-    """The six wrench GPs of one run.
+    """The wrench GPs of one run, one per modelled axis (all six, or the live ones).
 
     Attributes:
         scaling: the input scales the inputs were embedded with.
         inputs: ndarray of shape (n_steps, 14), embedded inputs (:func:`embed_inputs`).
-        wrench: ndarray of shape (n_steps, 6), raw wrench in :data:`AXES` order.
-        axes: six :class:`AxisGP`, in :data:`AXES` order.
+        wrench: ndarray of shape (n_steps, n_axes), raw wrench of the modelled axes,
+            column k belonging to ``axes[k]``.
+        axes: ``n_axes`` :class:`AxisGP` (1 to 6), in :data:`AXES` order.
     """
 
     scaling: InputScaling
@@ -217,6 +230,11 @@ class WrenchModel:
     def n_steps(self) -> int:
         """Number of time steps N."""
         return int(self.inputs.shape[0])
+
+    @property
+    def axis_names(self) -> tuple[str, ...]:
+        """The modelled axes' names, e.g. ``("fx", "fy", "fz")``."""
+        return tuple(gp.axis for gp in self.axes)
 
     @cached_property
     def sq_distances(self) -> np.ndarray:
@@ -230,7 +248,8 @@ class WrenchModel:
         """``K_k`` of eq. 3 at the run's own inputs, noise and jitter included.
 
         Args:
-            k: axis index into :data:`AXES`.
+            k: index into :attr:`axes` (equal to the :data:`AXES` index when all six
+                are modelled).
 
         Returns:
             ndarray of shape (n_steps, n_steps); equal to ``kernel_matrix(inputs,
@@ -602,11 +621,47 @@ def _check_axis(inputs: np.ndarray, w: np.ndarray, axis: str) -> None:
                        "fit a wrench model; record at least 3")
     if not (np.all(np.isfinite(w)) and np.all(np.isfinite(inputs))):
         raise FitError(f"wrench axis {axis} has non-finite values; check the F/T stream")
-    if float(np.ptp(w)) == 0.0:
+    if is_constant(w):
         raise FitError(
             f"wrench axis {axis} is constant ({float(w[0]):g}) over all {w.shape[0]} steps, "
             "so no wrench model can be fitted; check that the F/T sensor was streaming"
         )
+
+
+def is_constant(w: np.ndarray) -> bool:
+    """True if the values (N,) do not vary beyond :data:`CONSTANT_TOLERANCE`.
+
+    Non-finite values are not constant (they are reported as non-finite elsewhere).
+    """
+    w = np.asarray(w, dtype=float)
+    if w.size == 0:
+        return True
+    x0 = float(w[0])
+    return bool(np.max(np.abs(w - x0)) <= CONSTANT_TOLERANCE * max(1.0, abs(x0)))
+
+
+def live_axes(wrench: np.ndarray) -> tuple[str, ...]:
+    """The axes of a wrench (N, 6) that carry signal, i.e. are not :func:`is_constant`.
+
+    Raises:
+        FitError: mis-shaped wrench, or every axis constant.
+    """
+    wrench = np.asarray(wrench, dtype=float)
+    if wrench.ndim != 2 or wrench.shape[1] != len(AXES):
+        raise FitError(f"wrench of shape {wrench.shape}; expected (N, 6)")
+    live = tuple(axis for k, axis in enumerate(AXES) if not is_constant(wrench[:, k]))
+    if not live:
+        values = " ".join(f"{axis} {_value_text(float(wrench[0, k]))}"
+                          for k, axis in enumerate(AXES)) if wrench.shape[0] else ""
+        raise FitError(f"every wrench axis is constant ({values}) over all {wrench.shape[0]} "
+                       "steps, so no wrench model can be fitted; check that the F/T "
+                       "sensor was streaming")
+    return live
+
+
+def _value_text(x: float) -> str:
+    """A constant for a message: ``0.0``, ``-1.5``, ``3.14159``."""
+    return repr(float(f"{x:.6g}"))
 
 
 def _prepare(inputs: np.ndarray) -> tuple[np.ndarray, tuple[float, float], np.ndarray]:
@@ -684,8 +739,9 @@ def fit_axis(inputs: np.ndarray, w: np.ndarray, axis: str, *,
 
 def fit_wrench_model(t: np.ndarray, position: np.ndarray, orientation: np.ndarray,
                      wrench: np.ndarray, scaling: InputScaling, *, jobs: int | None = None,
-                     restarts: int = DEFAULT_RESTARTS) -> WrenchModel:
-    """Fit the six wrench GPs of one run (eqs. 1-4).
+                     restarts: int = DEFAULT_RESTARTS,
+                     axes: Sequence[str] | None = None) -> WrenchModel:
+    """Fit the wrench GPs of one run (eqs. 1-4), one per axis in ``axes``.
 
     Args:
         t: ndarray of shape (N,), seconds.
@@ -696,36 +752,58 @@ def fit_wrench_model(t: np.ndarray, position: np.ndarray, orientation: np.ndarra
         jobs: threads to use; None means ``os.cpu_count()``. Results do not
             depend on it.
         restarts: see :func:`fit_axis`.
+        axes: the axes to model, a non-empty subsequence of :data:`AXES` (e.g. the
+            demo's :func:`live_axes`); None means all six. The others are ignored.
+            Each axis's fit depends on its own column only, so a model of fewer
+            axes has bit-identical GPs for the axes it keeps.
 
     Returns:
-        The fitted :class:`WrenchModel`; ``axes[k]`` equals
-        ``fit_axis(inputs, wrench[:, k], AXES[k], restarts=restarts)``.
+        The fitted :class:`WrenchModel`; its ``axes[j]`` for axis ``a = axes[j]`` at
+        column ``k = AXES.index(a)`` equals ``fit_axis(inputs, wrench[:, k], a,
+        restarts=restarts)``.
 
     Raises:
-        FitError: see :func:`embed_inputs` and :func:`fit_axis`.
+        FitError: see :func:`embed_inputs` and :func:`fit_axis`; unknown or
+            out-of-order axis names.
     """
     inputs = embed_inputs(t, position, orientation, scaling)
     wrench = np.asarray(wrench, dtype=float)
     if wrench.shape != (inputs.shape[0], len(AXES)):
         raise FitError(f"wrench of shape {wrench.shape} does not match {inputs.shape[0]} "
                        "time steps; expected (N, 6)")
-    for k, axis in enumerate(AXES):  # fail fast, before any work
+    names = AXES if axes is None else tuple(axes)
+    index = axis_columns(names)
+    for k, axis in zip(index, names, strict=True):  # fail fast, before any work
         _check_axis(inputs, wrench[:, k], axis)
     _check_restarts(restarts)
     n_jobs = job_count(jobs)
     if n_jobs < 1:
         raise FitError(f"jobs must be at least 1, not {jobs}")
-    columns = [np.ascontiguousarray(wrench[:, k]) for k in range(len(AXES))]
+    columns = [np.ascontiguousarray(wrench[:, k]) for k in index]
     with single_threaded_blas():
         d2, theta1_bounds, grid = _prepare(inputs)
         threads = n_jobs if inputs.shape[0] >= _PARALLEL_MIN_STEPS else 1
         spectra = _map(threads, lambda g: _spectrum(d2, float(g), columns), list(grid))
-        axes = [_fit_from_spectra(d2, theta1_bounds, spectra, k, columns[k], AXES[k], restarts)
-                for k in range(len(AXES))]
-    model = WrenchModel(scaling=scaling, inputs=inputs, wrench=wrench, axes=tuple(axes))
+        gps = [_fit_from_spectra(d2, theta1_bounds, spectra, j, columns[j], names[j], restarts)
+               for j in range(len(names))]
+    kept = wrench if names == AXES else wrench[:, list(index)]
+    model = WrenchModel(scaling=scaling, inputs=inputs, wrench=kept, axes=tuple(gps))
     d2.flags.writeable = False
     vars(model)["sq_distances"] = d2  # what the cached property would compute
     return model
+
+
+def axis_columns(names: Sequence[str]) -> tuple[int, ...]:
+    """Column of each named axis in a (N, 6) wrench, e.g. ``("fx", "tz") -> (0, 5)``.
+
+    Raises:
+        FitError: no names, or names that are not a subsequence of :data:`AXES`.
+    """
+    index = tuple(AXES.index(a) if a in AXES else -1 for a in names)
+    if not index or -1 in index or list(index) != sorted(set(index)):
+        raise FitError(f"wrench axes {' '.join(map(str, names)) or '(none)'} are not a "
+                       f"non-empty subsequence of {' '.join(AXES)}")
+    return index
 
 
 def job_count(jobs: int | None) -> int:
