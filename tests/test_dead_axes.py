@@ -197,3 +197,30 @@ def test_a_six_axis_model_records_no_axes_and_says_all_six(toy_model: Path) -> N
     assert "axes" not in manifest["demos"]["default"]
     info = mapcli("info", toy_model)
     assert "axes         fx fy fz tx ty tz\n" in info.stdout
+
+
+def test_report_pictures_of_a_three_axis_model(model: Path, logs: Path, tmp_path: Path) -> None:
+    pytest.importorskip("matplotlib")
+    from test_report import assert_station_picture
+
+    from mapcli.report import assessment_view, training_set
+    from mapcli.station import load_assessor
+
+    pictures = tmp_path / "pictures"
+    result = mapcli("assess", "-m", model, "--report", pictures, logs / "new_ok.mcap",
+                    logs / "fz_dead.mcap")
+    assert result.returncode == 2, result.stderr  # the fz-dead log: an ERROR picture
+    assert_station_picture(pictures / "new_ok.png")
+    assert_station_picture(pictures / "fz_dead.png")
+    copy = tmp_path / "model"
+    shutil.copytree(model, copy)
+    trained = mapcli("train", logs / "labels.csv", "-m", copy, "--jobs", 1, "--report", pictures)
+    assert trained.returncode == 0, trained.stderr
+    assert_station_picture(pictures / "train.png")
+    # What the assessment picture draws: the three modelled axes, the run's among them.
+    assessor = load_assessor(model)
+    assessment = assessor.assess(logs / "new_ok.mcap", jobs=1)
+    view = assessment_view(assessor, assessment, threshold=0.5)
+    assert view.band.axes == tuple(LIVE) and view.band.mean.shape == (int(SAMPLES), 3)
+    assert view.run_wrench.shape == (int(SAMPLES), 3) and view.votes.shape == (3,)
+    assert training_set(model).axes == tuple(LIVE)
