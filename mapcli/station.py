@@ -590,7 +590,9 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
                          f"says {entry.get('feature_kind')!r}", path=snapshot.path, hint=retrain)
     if classifier.theta.shape[1] != len(axes):
         raise ModelError(f"the classifier was trained on {classifier.theta.shape[1]} features "
-                         f"per run for {len(axes)} axes", path=snapshot.path, hint=retrain)
+                         f"per run, this mapcli computes {len(axes)}"
+                         + (f" (one per axis {' '.join(axes)})" if axes != AXES else ""),
+                         path=snapshot.path, hint=retrain)
     if axes != loaded.axes:
         raise ModelError(f"the classifier was trained on wrench axes {' '.join(axes)} but demo "
                          f"{name!r} models {' '.join(loaded.axes)}", path=snapshot.path,
