@@ -60,6 +60,7 @@ from mapcli.wrench_models import (
     InputScaling,
     WrenchModel,
     axis_columns,
+    constant_text,
     embed_inputs,
     fit_wrench_model,
     is_constant,
@@ -308,7 +309,7 @@ def check_sensor(demo: Demo, run: Run) -> None:
             if is_constant(wrench[:, k])]
     if dead:
         raise SensorFaultError(tuple(a for a, _ in dead),
-                               tuple(repr(float(f"{wrench[0, k]:.6g}")) for _, k in dead))
+                               tuple(constant_text(float(wrench[0, k])) for _, k in dead))
 
 
 def ignored_axes_with_signal(demo: Demo, run: Run) -> tuple[str, ...]:

@@ -651,7 +651,7 @@ def live_axes(wrench: np.ndarray) -> tuple[str, ...]:
         raise FitError(f"wrench of shape {wrench.shape}; expected (N, 6)")
     live = tuple(axis for k, axis in enumerate(AXES) if not is_constant(wrench[:, k]))
     if not live:
-        values = " ".join(f"{axis} {_value_text(float(wrench[0, k]))}"
+        values = " ".join(f"{axis} {constant_text(float(wrench[0, k]))}"
                           for k, axis in enumerate(AXES)) if wrench.shape[0] else ""
         raise FitError(f"every wrench axis is constant ({values}) over all {wrench.shape[0]} "
                        "steps, so no wrench model can be fitted; check that the F/T "
@@ -659,8 +659,8 @@ def live_axes(wrench: np.ndarray) -> tuple[str, ...]:
     return live
 
 
-def _value_text(x: float) -> str:
-    """A constant for a message: ``0.0``, ``-1.5``, ``3.14159``."""
+def constant_text(x: float) -> str:
+    """A constant axis's value for a message: ``0.0``, ``-1.5``, ``3.14159``."""
     return repr(float(f"{x:.6g}"))
 
 

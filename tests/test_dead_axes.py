@@ -23,6 +23,51 @@ AXES_LINE = "fx fy fz (tx ty tz constant in the demo, not modelled)"
 SAMPLES = "40"
 
 
+# --- the library rules the CLI relies on ---------------------------------------
+
+
+def test_what_counts_as_constant() -> None:
+    from mapcli.wrench_models import is_constant, live_axes
+
+    n = 40
+    rng = np.random.default_rng(0)
+    assert is_constant(np.zeros(n))
+    assert is_constant(3.0 + rng.uniform(-1e-9, 1e-9, n))  # resampling rounding at |w0| = 3
+    assert is_constant(rng.uniform(-1e-10, 1e-10, n))
+    assert not is_constant(rng.uniform(-1e-6, 1e-6, n))     # a millionth of a newton is signal
+    assert not is_constant(np.r_[np.zeros(n - 1), 0.01])     # one step is enough
+    assert not is_constant(np.r_[np.zeros(n - 1), np.nan])   # left to the non-finite check
+    wrench = np.zeros((n, 6))
+    wrench[:, [0, 2]] = rng.normal(0, 1, (n, 2))
+    assert live_axes(wrench) == ("fx", "fz")
+    from mapcli.errors import FitError
+
+    with pytest.raises(FitError, match=r"every wrench axis is constant \(fx 0.0 fy 0.0"):
+        live_axes(np.zeros((n, 6)))
+
+
+def test_a_fit_of_the_live_axes_keeps_their_gps_bit_identical() -> None:
+    from mapcli.errors import FitError
+    from mapcli.wrench_models import InputScaling, fit_wrench_model
+
+    rng = np.random.default_rng(1)
+    t = np.linspace(0.0, 2.0, 30)
+    position = np.column_stack([np.sin(t), np.cos(t), t]) * 0.05
+    q = np.tile([0.0, 0.0, 0.0, 1.0], (30, 1))
+    wrench = np.column_stack([np.sin(3 * t + k) + rng.normal(0, 0.05, 30) for k in range(6)])
+    scaling = InputScaling.from_demo(t, position)
+    full = fit_wrench_model(t, position, q, wrench, scaling, jobs=1)
+    some = fit_wrench_model(t, position, q, wrench, scaling, jobs=1, axes=("fy", "tz"))
+    assert some.axis_names == ("fy", "tz")
+    assert some.axes == (full.axes[1], full.axes[5])
+    assert np.array_equal(some.wrench, wrench[:, [1, 5]])
+    with pytest.raises(FitError, match="not a non-empty subsequence"):
+        fit_wrench_model(t, position, q, wrench, scaling, axes=("tz", "fx"))
+
+
+# --- through the CLI ------------------------------------------------------------
+
+
 def mapcli(*args: object, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "mapcli", *map(str, args)],
                           capture_output=True, text=True, cwd=cwd, timeout=300)
