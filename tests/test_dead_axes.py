@@ -167,7 +167,7 @@ def test_the_table_shows_only_the_live_axes(model: Path, logs: Path) -> None:
     assert result.returncode == 0, result.stderr
     header = next(line for line in result.stdout.splitlines() if "verdict" in line)
     cells = [c for c in header.replace("┃", " ").replace("│", " ").split()]
-    assert cells[cells.index("p(success)") + 1:] == [*LIVE, "s"]
+    assert cells[cells.index("p(success)") + 1:] == [*LIVE, "time", "s"]
 
 
 def test_a_run_whose_live_axis_is_dead_is_a_sensor_fault(model: Path, logs: Path) -> None:
@@ -227,7 +227,9 @@ def test_one_classifier_needs_the_same_axes_for_every_demo(model: Path, logs: Pa
     labels = tmp_path / "labels.csv"
     labels.write_text("log,label,demo\n"
                       f"{logs}/rep_01.mcap,success,default\n"
-                      f"{logs}/rep_02.mcap,failure,six\n")
+                      f"{logs}/rep_02.mcap,failure,default\n"
+                      f"{logs}/rep_03.mcap,success,six\n"
+                      f"{logs}/rep_04.mcap,failure,six\n")
     line = one_error_line(mapcli("train", labels, "-m", copy, "--jobs", 1))
     assert "demo 'six' models wrench axes fx fy fz tx ty tz but demo 'default' models " \
            "fx fy fz" in line
