@@ -59,21 +59,22 @@ def main() -> None:
     out: dict[str, float | int | str] = {"task": task}
     if task == "fit":
         n, repeats = int(sys.argv[2]), int(sys.argv[3])
+        from mapcli.model.gp import WrenchModel
+        from mapcli.model.kernel import InputScaling
         from mapcli.station import IngestSettings, ingest
-        from mapcli.wrench_models import InputScaling, fit_wrench_model
 
         run = ingest(REPO / "sample_logs" / "square_snap_fit" / "dataset1" / "demo.mcap",
                      IngestSettings(samples=n))
         scaling = InputScaling.from_demo(run.t, run.position)
         out["rss_before_kb"] = _rss_kb()
         tracemalloc.start()
-        fit_wrench_model(run.t, run.position, run.orientation, run.wrench, scaling)
+        WrenchModel.fit(run.t, run.position, run.orientation, run.wrench, scaling)
         out["tracemalloc_peak_kb"] = tracemalloc.get_traced_memory()[1] // 1024
         tracemalloc.stop()
         times = []
         for _ in range(repeats):
             started = time.perf_counter()
-            fit_wrench_model(run.t, run.position, run.orientation, run.wrench, scaling)
+            WrenchModel.fit(run.t, run.position, run.orientation, run.wrench, scaling)
             times.append(time.perf_counter() - started)
         out["wall_s"] = statistics.median(times)
         out["repeats"] = repeats

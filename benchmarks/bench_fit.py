@@ -3,7 +3,7 @@
 For each sample run (ingested at ``--samples`` steps, default 150) the six
 wrench axes are fitted by
 
-* mapcli: ``fit_wrench_model(...)`` exactly as ``assess`` calls it (default
+* mapcli: ``WrenchModel.fit(...)`` exactly as ``assess`` calls it (default
   ``jobs``, i.e. two threads here, default restarts unless ``--restarts``),
   embedding included; and, for a one-thread-each comparison, with ``jobs=1``;
 * scikit-learn: ``GaussianProcessRegressor`` with
@@ -33,15 +33,10 @@ import numpy as np
 from _common import fit_inputs, median, met, print_machine, row
 from threadpoolctl import threadpool_limits
 
-from mapcli.wrench_models import (
-    AXES,
-    DEFAULT_RESTARTS,
-    InputScaling,
-    _axis_bounds,
-    _prepare,
-    fit_wrench_model,
-    squared_distances,
-)
+from mapcli.model.axes import AXES
+from mapcli.model.gp import WrenchModel
+from mapcli.model.kernel import KERNEL, InputScaling, squared_distances
+from mapcli.model.optimise import DEFAULT_RESTARTS, prepare
 
 TARGET = 10.0
 
@@ -86,12 +81,12 @@ def main() -> None:
         scaling = InputScaling.from_demo(run.t, run.position)
 
         def ours(run=run, scaling=scaling, jobs=None):  # noqa: ANN001, ANN202
-            return fit_wrench_model(run.t, run.position, run.orientation, run.wrench, scaling,
-                                    restarts=args.restarts, jobs=jobs)
+            return WrenchModel.fit(run.t, run.position, run.orientation, run.wrench, scaling,
+                                   restarts=args.restarts, jobs=jobs)
 
         model = ours()
-        _, theta1_bounds, _ = _prepare(model.inputs)
-        bounds = [_axis_bounds(run.wrench[:, k], theta1_bounds) for k in range(len(AXES))]
+        _, theta1_bounds, _ = prepare(model.inputs)
+        bounds = [KERNEL.bounds(run.wrench[:, k], theta1_bounds) for k in range(len(AXES))]
 
         def theirs(model=model, run=run, bounds=bounds):  # noqa: ANN001, ANN202
             with threadpool_limits(1, user_api="blas"):

@@ -12,7 +12,7 @@ Part A (library, in one process): the six-axis fit of one run, at N = 100
   executor, started before timing: its start-up is reported separately).
 
 Every variant is built from the same private building blocks as
-``fit_wrench_model`` and must give identical hyperparameters (checked).
+``WrenchModel.fit`` and must give identical hyperparameters (checked).
 
 Part B (command line, fresh processes): ``mapcli assess --jobs 2`` against
 ``--jobs 1`` on one sample log, interleaved.
@@ -44,7 +44,11 @@ from _common import (
     row,
 )
 
-from mapcli import wrench_models as wm
+from mapcli.model import optimise
+from mapcli.model.axes import AXES
+from mapcli.model.gp import AxisGP, WrenchModel
+from mapcli.model.kernel import InputScaling, embed_inputs
+from mapcli.model.numerics import single_threaded_blas
 
 NOISE = 0.97
 """A median speed-up of at least this counts as "not slower": 3 % is below the
@@ -64,40 +68,40 @@ def _joblib(backend: str) -> Callable[[int, Callable, Sequence], list]:
     return run
 
 
-def _polish(args: tuple) -> wm.AxisGP:
+def _polish(args: tuple) -> AxisGP:
     """One axis's screen and polish (module level, so loky can pickle it)."""
     d2, theta1_bounds, spectra, k, column = args
-    with wm.single_threaded_blas():
-        return wm._fit_from_spectra(d2, theta1_bounds, spectra, k, column, wm.AXES[k],
-                                    wm.DEFAULT_RESTARTS)
+    with single_threaded_blas():
+        return AxisGP(AXES[k], *optimise.polish(d2, theta1_bounds, spectra, k, column, AXES[k],
+                                                optimise.DEFAULT_RESTARTS))
 
 
 def variant(grid_map: Callable | None, polish_map: Callable | None, jobs: int = 2
-            ) -> Callable[[object], tuple[wm.AxisGP, ...]]:
+            ) -> Callable[[object], tuple[AxisGP, ...]]:
     """A six-axis fit whose grid and polish stages run through the given maps."""
-    def fit(run: object) -> tuple[wm.AxisGP, ...]:
-        scaling = wm.InputScaling.from_demo(run.t, run.position)
-        inputs = wm.embed_inputs(run.t, run.position, run.orientation, scaling)
-        columns = [np.ascontiguousarray(run.wrench[:, k]) for k in range(len(wm.AXES))]
-        with wm.single_threaded_blas():
-            d2, theta1_bounds, grid = wm._prepare(inputs)
+    def fit(run: object) -> tuple[AxisGP, ...]:
+        scaling = InputScaling.from_demo(run.t, run.position)
+        inputs = embed_inputs(run.t, run.position, run.orientation, scaling)
+        columns = [np.ascontiguousarray(run.wrench[:, k]) for k in range(len(AXES))]
+        with single_threaded_blas():
+            d2, theta1_bounds, grid = optimise.prepare(inputs)
 
-            def spectrum(g: float) -> wm._Spectrum:
-                return wm._spectrum(d2, float(g), columns)
+            def spectrum(g: float) -> optimise.Spectrum:
+                return optimise.spectrum(d2, float(g), columns)
 
             spectra = (grid_map(jobs, spectrum, list(grid)) if grid_map
                        else [spectrum(g) for g in grid])
-            tasks = [(d2, theta1_bounds, spectra, k, columns[k]) for k in range(len(wm.AXES))]
+            tasks = [(d2, theta1_bounds, spectra, k, columns[k]) for k in range(len(AXES))]
             axes = polish_map(jobs, _polish, tasks) if polish_map else [_polish(t) for t in tasks]
         return tuple(axes)
     return fit
 
 
-def product(jobs: int) -> Callable[[object], tuple[wm.AxisGP, ...]]:
-    def fit(run: object) -> tuple[wm.AxisGP, ...]:
-        scaling = wm.InputScaling.from_demo(run.t, run.position)
-        return wm.fit_wrench_model(run.t, run.position, run.orientation, run.wrench, scaling,
-                                   jobs=jobs).axes
+def product(jobs: int) -> Callable[[object], tuple[AxisGP, ...]]:
+    def fit(run: object) -> tuple[AxisGP, ...]:
+        scaling = InputScaling.from_demo(run.t, run.position)
+        return WrenchModel.fit(run.t, run.position, run.orientation, run.wrench, scaling,
+                               jobs=jobs).axes
     return fit
 
 

@@ -18,15 +18,17 @@ import numpy as np
 from _common import fit_inputs
 from scipy.optimize import minimize
 
-import mapcli.wrench_models as wm
+from mapcli.model import optimise as opt
+from mapcli.model.gp import WrenchModel
+from mapcli.model.kernel import KERNEL, InputScaling
 
-ORIGINAL = wm._fit_from_spectra
+ORIGINAL = opt.polish
 
 
 def loose(d2, theta1_bounds, spectra, column, w, axis, restarts):  # noqa: ANN001, ANN201
-    bounds = wm._axis_bounds(w, theta1_bounds)
-    table, params = wm._screen(spectra, column, bounds, wm._ratio_grid(bounds))
-    objective = wm._Objective(d2, w)
+    bounds = KERNEL.bounds(w, theta1_bounds)
+    table, params = opt._screen(spectra, column, bounds, opt._ratio_grid(bounds))
+    objective = opt.Objective(d2, w)
     seen = {}
 
     def negative(p):  # noqa: ANN001, ANN202
@@ -35,9 +37,9 @@ def loose(d2, theta1_bounds, spectra, column, w, axis, restarts):  # noqa: ANN00
         return -value, -grad
 
     box = [(float(lo), float(hi)) for lo, hi in bounds]
-    full = {"maxiter": wm._MAX_ITER}
+    full = {"maxiter": opt._MAX_ITER}
     best = None
-    for i, start in enumerate(wm._starts(table, params, float(bounds[2, 0]), 1 + restarts)):
+    for i, start in enumerate(opt._starts(table, params, float(bounds[2, 0]), 1 + restarts)):
         options = full if i == 0 else {"maxiter": 30, "ftol": 1e-4}
         result = minimize(negative, start, jac=True, method="L-BFGS-B", bounds=box,
                           options=options)
@@ -52,8 +54,7 @@ def loose(d2, theta1_bounds, spectra, column, w, axis, restarts):  # noqa: ANN00
         value, _ = objective(best[1])
         cached = (value, objective.last_jitter)
     theta0, theta1, sigma2 = (math.exp(float(v)) for v in best[1])
-    return wm.AxisGP(axis=axis, theta0=theta0, theta1=theta1, sigma2=sigma2,
-                     log_likelihood=cached[0], jitter=cached[1])
+    return opt.Optimum(theta0, theta1, sigma2, cached[0], cached[1])
 
 
 def main() -> None:
@@ -61,14 +62,14 @@ def main() -> None:
     models: dict[str, list] = {"mapcli": [], "loose": []}
     times: dict[str, list[float]] = {"mapcli": [], "loose": []}
     for _, run in runs:
-        scaling = wm.InputScaling.from_demo(run.t, run.position)
+        scaling = InputScaling.from_demo(run.t, run.position)
         for kind, func in (("mapcli", ORIGINAL), ("loose", loose)):
-            wm._fit_from_spectra = func
+            opt.polish = func
             best = math.inf
             for _ in range(3):
                 started = time.perf_counter()
-                model = wm.fit_wrench_model(run.t, run.position, run.orientation, run.wrench,
-                                            scaling)
+                model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench,
+                                        scaling)
                 best = min(best, time.perf_counter() - started)
             times[kind].append(best)
             models[kind].append(model)

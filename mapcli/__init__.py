@@ -5,7 +5,7 @@ The pipeline, one module per step:
     logs          read MCAP logs and pick the wrench, pose and goal streams
     runs          shape them into a normalized, goal-relative run (npz)
     alignment     DTW-align a run onto a reference run's time steps
-    wrench_models one Gaussian Process per wrench axis (seed eqs. 1-4)
+    model/        one Gaussian Process per wrench axis (seed eqs. 1-4)
     features      similarity features between two sets of GPs (seed eqs. 5-6)
     classifier    Gaussian Naive Bayes on the features (seed eqs. 7-8)
     model_store   the model directory: manifest, hashes, atomic writes

@@ -67,10 +67,29 @@ class NaiveBayes:
         Returns:
             ndarray of shape (n, 2).
         """
+        log_norm, quad = self._log_normal_terms(X)
+        return np.log(self.class_prior) + log_norm.sum(axis=1) + quad.sum(axis=2)
+
+    def axis_log_likelihood(self, X: np.ndarray) -> np.ndarray:
+        """``ln N(m_k | mu_kl, sigma_kl^2)`` of each feature (eq. 7), per class.
+
+        Args:
+            X: ndarray of shape (n, n_features), or (n_features,) for one run.
+
+        Returns:
+            ndarray of shape (n, 2, n_features); summed over the last axis and added
+            to ``ln p(c_l)`` it is :meth:`joint_log_likelihood`.
+        """
+        log_norm, quad = self._log_normal_terms(X)
+        return log_norm[None] + quad
+
+    def _log_normal_terms(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``-1/2 ln(2 pi sigma^2)`` (2, n_features) and ``-1/2 (m - mu)^2 / sigma^2``
+        (n, 2, n_features): kept apart so the joint sums each on its own."""
         X = self._check(X)
-        log_norm = -0.5 * np.sum(np.log(2.0 * math.pi * self.var), axis=1)          # (2,)
-        quad = ((X[:, None, :] - self.theta[None, :, :]) ** 2 / self.var[None]).sum(axis=2)
-        return np.log(self.class_prior) + log_norm - 0.5 * quad
+        log_norm = -0.5 * np.log(2.0 * math.pi * self.var)
+        quad = -0.5 * ((X[:, None, :] - self.theta[None, :, :]) ** 2 / self.var[None])
+        return log_norm, quad
 
     def predict_proba(self, X: np.ndarray) -> np.ndarray:
         """Posterior class probabilities ``p(c_l | m)`` (eq. 8).

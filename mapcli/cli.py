@@ -581,7 +581,7 @@ def evaluate(
             load_dataset,
         )
         from mapcli.evaluation import evaluate as run_protocols
-        from mapcli.features import FEATURE_KINDS
+        from mapcli.features import FEATURE_KINDS, check_feature_kind
 
         protocols = protocol or list(PROTOCOLS)
         kinds = features or list(FEATURE_KINDS)
@@ -589,9 +589,7 @@ def evaluate(
             if name not in PROTOCOLS:
                 raise UsageError(f"unknown protocol {name!r}", hint="use states, demos or loo")
         for name in kinds:
-            if name not in FEATURE_KINDS:
-                raise UsageError(f"unknown feature kind {name!r}",
-                                 hint=f"use one of {', '.join(FEATURE_KINDS)}")
+            check_feature_kind(name)
         methods = kinds + (list(BASELINES) if baselines else [])
         loaded = [load_dataset(d) for d in datasets]
         total = sum(len(d.logs) for d in loaded)

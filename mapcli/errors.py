@@ -53,6 +53,21 @@ class UsageError(MapcliError):
     """A bad option value (e.g. a malformed ``--goal``)."""
 
 
+class UnknownFeatureKind(UsageError):
+    """A feature kind this mapcli does not compute.
+
+    Args:
+        kind: the kind asked for, e.g. ``"cosine"``.
+        known: the kinds there are, e.g. ``("paper", "bhattacharyya", "predictive")``.
+    """
+
+    def __init__(self, kind: str, known: tuple[str, ...]) -> None:
+        self.kind = kind
+        self.known = known
+        super().__init__(f"unknown feature kind {kind!r}",
+                         hint=f"choose one of {', '.join(known)}")
+
+
 class LogError(MapcliError):
     """A log that cannot be read: missing, not MCAP, truncated or corrupt."""
 

@@ -33,9 +33,10 @@ from mapcli.baselines import DtwNearestNeighbour, EnvelopeCheck
 from mapcli.errors import LabelsError, UsageError
 from mapcli.features import FEATURE_KINDS, similarity_features
 from mapcli.labels import SUCCESS, read_labels
+from mapcli.model.gp import WrenchModel
+from mapcli.model.kernel import InputScaling
 from mapcli.runs import Run
 from mapcli.station import Demo, IngestSettings, confusion, ingest
-from mapcli.wrench_models import InputScaling, fit_wrench_model
 
 PROTOCOLS = ("states", "demos", "loo")
 BASELINES = ("envelope", "dtw_1nn")
@@ -89,10 +90,12 @@ class FeaturizedDataset:
 @functools.lru_cache(maxsize=1)
 def _method_fingerprint() -> str:
     """sha256 of the modules that compute features: a change to any of them refits."""
-    from mapcli import alignment, features, logs, messages, runs, wrench_models
+    from mapcli import alignment, features, logs, messages, runs
+    from mapcli.model import axes, gp, kernel, numerics, optimise
 
     digest = hashlib.sha256()
-    for module in (logs, messages, runs, alignment, wrench_models, features):
+    for module in (logs, messages, runs, alignment, axes, kernel, numerics, optimise, gp,
+                   features):
         digest.update(Path(str(module.__file__)).read_bytes())
     return digest.hexdigest()
 
@@ -113,8 +116,8 @@ def featurize(dataset: Dataset, *, settings: IngestSettings = IngestSettings(),
     """Fit the demo and every reproduction once; compute all feature kinds."""
     demo_run = ingest(dataset.demo_path, settings)
     scaling = InputScaling.from_demo(demo_run.t, demo_run.position)
-    demo_model = fit_wrench_model(demo_run.t, demo_run.position, demo_run.orientation,
-                                  demo_run.wrench, scaling, jobs=jobs)
+    demo_model = WrenchModel.fit(demo_run.t, demo_run.position, demo_run.orientation,
+                                 demo_run.wrench, scaling, jobs=jobs)
     demo = Demo("default", demo_run, demo_model, settings, "")
     demo_sha = _file_sha(dataset.demo_path)
     rows: dict[str, list[np.ndarray]] = {kind: [] for kind in FEATURE_KINDS}
@@ -145,8 +148,8 @@ def featurize(dataset: Dataset, *, settings: IngestSettings = IngestSettings(),
 
 
 def _features_of(demo: Demo, run: Run, jobs: int | None) -> dict[str, np.ndarray]:
-    model = fit_wrench_model(run.t, run.position, run.orientation, run.wrench,
-                             demo.model.scaling, jobs=jobs)
+    model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench,
+                            demo.model.scaling, jobs=jobs)
     out = {kind: similarity_features(demo.model, model, kind) for kind in FEATURE_KINDS}
     out["wrench"] = run.wrench
     return out

@@ -1,7 +1,7 @@
 """Similarity features between a demonstration's and a run's wrench GPs (seed eqs. 5-6).
 
 Three kinds, one value per modelled wrench axis k: all six of
-:data:`~mapcli.wrench_models.AXES`, or the demo's live axes when some are constant
+:data:`~mapcli.model.axes.AXES`, or the demo's live axes when some are constant
 in the demo (a 3-axis force sensor: ``fx fy fz``); the sums below run over the
 modelled axes only.
 
@@ -45,11 +45,11 @@ modelled axes only.
     theta0_k^rep))`` floors them at the demo's noise variance: mean
     differences below the sensor noise do not count, ``cond(S1') <= 2``, and
     the rounding error of ``K - V^T V`` (about ``1e-14 theta0``) stays far
-    below it. (A floor of a hundredth of the noise variance was measured too:
-    on the sample square snap-fit, screwing and round snap-fit datasets it gave
-    equal or lower leave-one-out accuracy, 0.70 / 0.80 / 0.80 against
-    0.75 / 0.88 / 0.80 for the full noise variance.) ``eps`` depends on the
-    demo only (up to the floor), so all runs compared with one demo share it.
+    below it (docs/performance.md compares a smaller floor). ``eps`` depends on
+    the demo only (up to the floor), so all runs compared with one demo share it.
+
+    The posteriors are :meth:`~mapcli.model.gp.WrenchModel.predict` with
+    ``return_cov=True``.
 
 All log-determinants come from Cholesky factors (:func:`log_det`), so nothing
 over- or underflows at N = 200 and beyond, and the features are computed from
@@ -63,26 +63,31 @@ import math
 import numpy as np
 from scipy.linalg import solve_triangular
 
-from mapcli.errors import FitError, UsageError
-from mapcli.wrench_models import (
-    AxisGP,
-    WrenchModel,
-    cholesky,
-    kernel_matrix,
-    log_det,
-    single_threaded_blas,
-)
+from mapcli.errors import FitError, UnknownFeatureKind
+from mapcli.model.gp import WrenchModel
+from mapcli.model.numerics import cholesky, log_det, single_threaded_blas
 
 FEATURE_KINDS: tuple[str, ...] = ("paper", "bhattacharyya", "predictive")
 """Feature kinds :func:`similarity_features` computes."""
 
 DEFAULT_FEATURE_KIND = "bhattacharyya"
-"""Chosen by measurement: best mean accuracy in docs/evaluation.md (paper: 59 %, this: 75 %)."""
+"""Chosen by measurement: best mean accuracy in docs/evaluation.md."""
 
 PREDICTIVE_JITTER = 1.0
 """``eps_k`` of the predictive feature, as a fraction of the demo's noise variance."""
 
 _PREDICTIVE_FLOOR = 1e-10  # eps_k >= this times theta0^demo + theta0^rep
+
+
+def check_feature_kind(kind: str) -> str:
+    """``kind`` if it is one of :data:`FEATURE_KINDS`.
+
+    Raises:
+        UnknownFeatureKind: any other kind.
+    """
+    if kind not in FEATURE_KINDS:
+        raise UnknownFeatureKind(kind, FEATURE_KINDS)
+    return kind
 
 
 def log_affinity(k1: np.ndarray, k2: np.ndarray) -> float:
@@ -136,22 +141,20 @@ def similarity_features(demo: WrenchModel, run: WrenchModel, kind: str) -> np.nd
     Args:
         demo: the demonstration's wrench model.
         run: the run's wrench model, DTW-aligned onto the demo's N steps, of the
-            same axes (:attr:`~mapcli.wrench_models.WrenchModel.axis_names`).
+            same axes (:attr:`~mapcli.model.gp.WrenchModel.axis_names`).
         kind: one of :data:`FEATURE_KINDS` (see the module notes).
 
     Returns:
         ndarray of shape (n_axes,), in ``demo.axis_names`` order (all six
-        :data:`~mapcli.wrench_models.AXES` for a six-axis demo): ``m_k`` (eq. 6)
+        :data:`~mapcli.model.axes.AXES` for a six-axis demo): ``m_k`` (eq. 6)
         for ``paper``, ``-ln BC_k`` for ``bhattacharyya``, ``D_B`` of the
         posteriors for ``predictive``.
 
     Raises:
-        UsageError: unknown ``kind``.
+        UnknownFeatureKind: unknown ``kind``.
         FitError: the two models have different numbers of steps or different axes.
     """
-    if kind not in FEATURE_KINDS:
-        raise UsageError(f"unknown feature kind {kind!r}; choose one of "
-                         f"{', '.join(FEATURE_KINDS)}")
+    check_feature_kind(kind)
     if demo.n_steps != run.n_steps:
         raise FitError(f"the run has {run.n_steps} time steps and the demonstration "
                        f"{demo.n_steps}; align the run onto the demonstration with DTW first")
@@ -174,23 +177,10 @@ def similarity_features(demo: WrenchModel, run: WrenchModel, kind: str) -> np.nd
     return h / total                                                         # eq. 6
 
 
-def _posterior(model: WrenchModel, k: int, test_inputs: np.ndarray) -> tuple[np.ndarray,
-                                                                             np.ndarray]:
-    """Mean (M,) and covariance (M, M) of axis k's latent f at ``test_inputs`` (M, 14)."""
-    gp: AxisGP = model.axes[k]
-    lower = cholesky(model.covariance(k))[0]                                  # zeros above
-    cross = kernel_matrix(model.inputs, test_inputs, gp.theta0, gp.theta1)     # (N, M)
-    v = solve_triangular(lower, cross, lower=True, check_finite=False)
-    beta = solve_triangular(lower, model.wrench[:, k], lower=True, check_finite=False)
-    prior = kernel_matrix(test_inputs, test_inputs, gp.theta0, gp.theta1)
-    cov = prior - v.T @ v
-    return v.T @ beta, 0.5 * (cov + cov.T)
-
-
 def _predictive_distance(demo: WrenchModel, run: WrenchModel, k: int) -> float:
     """Bhattacharyya distance of the two posteriors at the demo inputs (module notes)."""
-    mu1, s1 = _posterior(demo, k, demo.inputs)
-    mu2, s2 = _posterior(run, k, demo.inputs)
+    mu1, s1 = demo.predict(demo.inputs, k, return_cov=True)
+    mu2, s2 = run.predict(demo.inputs, k, return_cov=True)
     eps = max(PREDICTIVE_JITTER * demo.axes[k].sigma2,
               _PREDICTIVE_FLOOR * (demo.axes[k].theta0 + run.axes[k].theta0))
     diag = np.diag_indices_from(s1)

@@ -24,7 +24,6 @@ Nothing here prints; what the pictures need beyond an
 
 from __future__ import annotations
 
-import math
 import os
 import textwrap
 from collections.abc import Iterable, Sequence
@@ -36,7 +35,8 @@ import numpy as np
 
 from mapcli.errors import MapcliError, ModelError, UnsafeModelFile, UsageError
 from mapcli.labels import FAILURE, SUCCESS
-from mapcli.wrench_models import AXES, WrenchModel, axis_columns, cholesky, kernel_matrix
+from mapcli.model.axes import AXES, axis_columns
+from mapcli.model.gp import WrenchModel
 
 PLOT_HINT = "pip install 'mapcli[plot]'"
 UNITS = ("N", "N", "N", "N·m", "N·m", "N·m")
@@ -96,25 +96,17 @@ def demo_band(t_s: np.ndarray, model: WrenchModel) -> DemoBand:
 
     For axis k with ``K = K_k`` (eq. 3, noise included) and ``K_f`` the noise-free
     kernel: ``mean = K_f K^-1 w_k`` and ``var = diag(K_f - K_f K^-1 K_f) + sigma2_k``
-    (standard GP regression on the model of eqs. 1-3).
+    (:meth:`~mapcli.model.gp.WrenchModel.predict` with ``noise=True``).
 
     Args:
         t_s: ndarray of shape (n_steps,), seconds.
-        model: the demo's fitted :class:`~mapcli.wrench_models.WrenchModel`.
+        model: the demo's fitted :class:`~mapcli.model.gp.WrenchModel`.
     """
-    from scipy.linalg import solve_triangular
-
     n = model.n_steps
     mean = np.empty((n, len(model.axes)))
     std = np.empty((n, len(model.axes)))
-    for k, gp in enumerate(model.axes):
-        lower = cholesky(model.covariance(k))[0]
-        cross = kernel_matrix(model.inputs, model.inputs, gp.theta0, gp.theta1)   # (N, N)
-        v = solve_triangular(lower, cross, lower=True, check_finite=False)
-        beta = solve_triangular(lower, model.wrench[:, k], lower=True, check_finite=False)
-        mean[:, k] = v.T @ beta
-        latent = np.maximum(gp.theta0 - np.sum(v * v, axis=0), 0.0)
-        std[:, k] = np.sqrt(latent + gp.sigma2)
+    for k in range(len(model.axes)):
+        mean[:, k], std[:, k] = model.predict(model.inputs, k, return_std=True, noise=True)
     return DemoBand(np.asarray(t_s, dtype=float), np.asarray(model.wrench, dtype=float),
                     mean, std, model.axis_names)
 
@@ -206,15 +198,9 @@ class AssessView:
 def axis_votes(classifier: Any, features: Sequence[float]) -> np.ndarray:
     """Per-axis log-likelihood ratio ``ln N(m_k|success) - ln N(m_k|failure)`` (eq. 7).
     (n_axes,)"""
-    x = np.asarray(features, dtype=float)
+    log_normal = classifier.axis_log_likelihood(np.asarray(features, dtype=float))[0]  # (2, n)
     s, f = classifier.classes.index(SUCCESS), classifier.classes.index(FAILURE)
-
-    def log_normal(row: int) -> np.ndarray:
-        var = classifier.var[row]
-        return np.asarray(-0.5 * np.log(2 * math.pi * var)
-                          - 0.5 * (x - classifier.theta[row]) ** 2 / var)
-
-    return log_normal(s) - log_normal(f)
+    return np.asarray(log_normal[s] - log_normal[f])
 
 
 def assessment_view(assessor: Any, assessment: Any, *, threshold: float, recover: bool = False,

@@ -35,11 +35,16 @@ from mapcli.errors import (
     MapcliError,
     ModelError,
     SensorFaultError,
+    UnknownFeatureKind,
     UnsafeModelFile,
     UsageError,
 )
-from mapcli.features import DEFAULT_FEATURE_KIND, FEATURE_KINDS, similarity_features
+from mapcli.features import DEFAULT_FEATURE_KIND, check_feature_kind, similarity_features
 from mapcli.labels import FAILURE, SUCCESS, LabelledLog
+from mapcli.model.axes import AXES, axis_columns, constant_text, is_constant, live_axes
+from mapcli.model.gp import AxisGP, WrenchModel
+from mapcli.model.kernel import KERNEL, InputScaling
+from mapcli.model.numerics import job_count
 from mapcli.model_store import (
     CLASSIFIER_FILE,
     ModelSnapshot,
@@ -61,21 +66,6 @@ from mapcli.runs import (
     run_from_bytes,
     run_to_bytes,
 )
-from mapcli.wrench_models import (
-    AXES,
-    AxisGP,
-    InputScaling,
-    WrenchModel,
-    axis_columns,
-    constant_text,
-    embed_inputs,
-    fit_wrench_model,
-    is_constant,
-    job_count,
-    live_axes,
-)
-
-KERNEL = "theta0*exp(-theta1/2*(|dt|^2+|dx|^2+1-<q,q'>^2)) + sigma2*I"
 
 
 @dataclass(frozen=True)
@@ -143,33 +133,6 @@ class DemoFit:
     dead_axes: tuple[str, ...] = ()  # constant in the demo, so not modelled
 
 
-def _wrench_model_payload(model: WrenchModel) -> dict[str, Any]:
-    return {
-        "kernel": KERNEL,
-        "scaling": asdict(model.scaling),
-        "axes": [asdict(axis) for axis in model.axes],
-    }
-
-
-def _wrench_model_from_payload(payload: Mapping[str, Any], run: Run,
-                               expected: Sequence[str]) -> WrenchModel:
-    """The stored GPs on the stored run; ``expected`` are the manifest's axes."""
-    scaling = InputScaling(**payload["scaling"])
-    axes = tuple(AxisGP(**axis) for axis in payload["axes"])
-    names = tuple(gp.axis for gp in axes)
-    if names != tuple(expected):
-        raise ModelError(f"the wrench model holds axes {' '.join(names) or '(none)'} but the "
-                         f"manifest lists {' '.join(expected) or '(none)'}")
-    try:
-        index = axis_columns(names)
-    except MapcliError:
-        raise ModelError(f"the wrench model holds axes {' '.join(names)}, not a subsequence "
-                         f"of {' '.join(AXES)}") from None
-    inputs = embed_inputs(run.t, run.position, run.orientation, scaling)
-    wrench = run.wrench if names == AXES else run.wrench[:, list(index)]
-    return WrenchModel(scaling=scaling, inputs=inputs, wrench=wrench, axes=axes)
-
-
 def _manifest_axes(entry: Mapping[str, Any]) -> tuple[str, ...]:
     """A demo's live axes from its manifest entry; no ``axes`` key means all six."""
     axes = entry.get("axes", AXES)
@@ -189,8 +152,8 @@ def load_demo(snapshot: ModelSnapshot, name: str) -> Demo:
         run = run_from_bytes(snapshot.files[run_rel], snapshot.path / run_rel)
         payload = load_joblib(snapshot.files[model_rel], snapshot.path / model_rel)
         try:
-            model = _wrench_model_from_payload(payload, run,
-                                               _manifest_axes(snapshot.demos[name]))
+            model = WrenchModel.from_dict(payload, run.t, run.position, run.orientation,
+                                          run.wrench, _manifest_axes(snapshot.demos[name]))
         except ModelError as exc:
             raise ModelError(f"demo {name!r} is damaged: {exc.message}", path=snapshot.path,
                              hint="re-fit it with `mapcli fit-demo`") from None
@@ -216,7 +179,7 @@ def fit_demo(model_dir: str | Path, source: str | Path, *, name: str = "default"
              jobs: int | None = None) -> DemoFit:
     """Fit (or re-fit) a demonstration's wrench GPs into the model directory.
 
-    One GP per live axis (:func:`~mapcli.wrench_models.live_axes`); axes constant
+    One GP per live axis (:func:`~mapcli.model.axes.live_axes`); axes constant
     in the demo are not modelled and are listed in :attr:`DemoFit.dead_axes`.
     A classifier trained before is kept; if it was trained against *this* demo, it
     becomes stale and ``assess`` refuses until ``train`` runs again. The demo is
@@ -232,15 +195,15 @@ def fit_demo(model_dir: str | Path, source: str | Path, *, name: str = "default"
     scaling = InputScaling.from_demo(run.t, run.position)
     with _naming(source):
         live = live_axes(run.wrench)
-        model = fit_wrench_model(run.t, run.position, run.orientation, run.wrench, scaling,
-                                 jobs=jobs, axes=live)
+        model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench, scaling,
+                                jobs=jobs, axes=live)
     with writer_lock(directory):
         existing = _read_existing(directory)  # again: another writer may have swapped it
         files = dict(existing.files) if existing else {}
         manifest = dict(existing.manifest) if existing else new_manifest()
         run_rel, model_rel = demo_files(name)
         files[run_rel] = run_to_bytes(run)
-        files[model_rel] = dump_joblib(_wrench_model_payload(model))
+        files[model_rel] = dump_joblib(model.to_dict())
         now = utc_now()
         manifest["created"] = manifest.get("created") or now
         manifest["updated"] = now
@@ -255,7 +218,7 @@ def fit_demo(model_dir: str | Path, source: str | Path, *, name: str = "default"
             "ingest": asdict(settings),
             "n_steps": run.n_steps,
             "scaling": asdict(scaling),
-            "kernel": KERNEL,
+            "kernel": KERNEL.name,
             "fitted": now,
         }
         if live != AXES:  # only then: six-axis entries stay as they always were
@@ -299,8 +262,8 @@ def run_features(demo: Demo, run: Run, kind: str, *, jobs: int | None = None) ->
         SensorFaultError: an axis live in the demo is constant in the run.
     """
     check_sensor(demo, run)
-    model = fit_wrench_model(run.t, run.position, run.orientation, run.wrench,
-                             demo.model.scaling, jobs=jobs, axes=demo.axes)
+    model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench,
+                            demo.model.scaling, jobs=jobs, axes=demo.axes)
     return similarity_features(demo.model, model, kind)
 
 
@@ -335,12 +298,6 @@ def _naming(path: str | Path | None) -> Iterator[None]:
         if exc.path is None and path is not None:
             exc.path = str(path)
         raise
-
-
-def _check_kind(kind: str) -> None:
-    if kind not in FEATURE_KINDS:
-        raise UsageError(f"unknown feature kind {kind!r}",
-                         hint=f"use one of {', '.join(FEATURE_KINDS)}")
 
 
 # --- training -----------------------------------------------------------------
@@ -406,7 +363,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
     """Train the Naive Bayes classifier on labelled reproductions (seed eqs. 7-8)."""
     from mapcli.classifier import fit_naive_bayes
 
-    _check_kind(kind)
+    check_feature_kind(kind)
     classes = {example.label for example in examples}
     sources = {example.source for example in examples}
     source = next(iter(sources)) if len(sources) == 1 else None  # the labels file, if one
@@ -608,10 +565,12 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
     except Exception as exc:
         raise ModelError(f"classifier cannot be loaded ({type(exc).__name__})",
                          path=snapshot.path, hint=retrain) from None
-    if kind not in FEATURE_KINDS:
+    try:
+        check_feature_kind(kind)
+    except UnknownFeatureKind as exc:
         raise ModelError(f"the classifier was trained on features of unknown kind {kind!r} "
-                         f"(this mapcli computes {', '.join(FEATURE_KINDS)})",
-                         path=snapshot.path, hint=retrain)
+                         f"(this mapcli computes {', '.join(exc.known)})",
+                         path=snapshot.path, hint=retrain) from None
     if kind != entry.get("feature_kind"):
         raise ModelError(f"the classifier was trained on {kind!r} features but the manifest "
                          f"says {entry.get('feature_kind')!r}", path=snapshot.path, hint=retrain)

@@ -27,7 +27,7 @@ SAMPLES = "40"
 
 
 def test_what_counts_as_constant() -> None:
-    from mapcli.wrench_models import is_constant, live_axes
+    from mapcli.model.axes import is_constant, live_axes
 
     n = 40
     rng = np.random.default_rng(0)
@@ -48,7 +48,8 @@ def test_what_counts_as_constant() -> None:
 
 def test_a_fit_of_the_live_axes_keeps_their_gps_bit_identical() -> None:
     from mapcli.errors import FitError
-    from mapcli.wrench_models import InputScaling, fit_wrench_model
+    from mapcli.model.gp import WrenchModel
+    from mapcli.model.kernel import InputScaling
 
     rng = np.random.default_rng(1)
     t = np.linspace(0.0, 2.0, 30)
@@ -56,13 +57,13 @@ def test_a_fit_of_the_live_axes_keeps_their_gps_bit_identical() -> None:
     q = np.tile([0.0, 0.0, 0.0, 1.0], (30, 1))
     wrench = np.column_stack([np.sin(3 * t + k) + rng.normal(0, 0.05, 30) for k in range(6)])
     scaling = InputScaling.from_demo(t, position)
-    full = fit_wrench_model(t, position, q, wrench, scaling, jobs=1)
-    some = fit_wrench_model(t, position, q, wrench, scaling, jobs=1, axes=("fy", "tz"))
+    full = WrenchModel.fit(t, position, q, wrench, scaling, jobs=1)
+    some = WrenchModel.fit(t, position, q, wrench, scaling, jobs=1, axes=("fy", "tz"))
     assert some.axis_names == ("fy", "tz")
     assert some.axes == (full.axes[1], full.axes[5])
     assert np.array_equal(some.wrench, wrench[:, [1, 5]])
     with pytest.raises(FitError, match="not a non-empty subsequence"):
-        fit_wrench_model(t, position, q, wrench, scaling, axes=("tz", "fx"))
+        WrenchModel.fit(t, position, q, wrench, scaling, axes=("tz", "fx"))
 
 
 # --- through the CLI ------------------------------------------------------------

@@ -16,14 +16,9 @@ from mapcli.features import (
     log_affinity,
     similarity_features,
 )
-from mapcli.wrench_models import (
-    AXES,
-    AxisGP,
-    InputScaling,
-    WrenchModel,
-    embed_inputs,
-    kernel_matrix,
-)
+from mapcli.model.axes import AXES
+from mapcli.model.gp import AxisGP, WrenchModel
+from mapcli.model.kernel import KERNEL, InputScaling, embed_inputs
 
 
 def random_spd(rng: np.random.Generator, n: int, scale: float = 1.0) -> np.ndarray:
@@ -159,8 +154,8 @@ def test_predictive_matches_a_direct_computation() -> None:
     def posterior(m: WrenchModel, k: int) -> tuple[np.ndarray, np.ndarray]:
         gp = m.axes[k]
         k_inv = np.linalg.inv(m.covariance(k))
-        cross = kernel_matrix(m.inputs, demo.inputs, gp.theta0, gp.theta1)
-        prior = kernel_matrix(demo.inputs, demo.inputs, gp.theta0, gp.theta1)
+        cross = KERNEL(m.inputs, demo.inputs, gp.theta0, gp.theta1)
+        prior = KERNEL(demo.inputs, demo.inputs, gp.theta0, gp.theta1)
         return cross.T @ k_inv @ m.wrench[:, k], prior - cross.T @ k_inv @ cross
 
     expected = []

@@ -9,20 +9,11 @@ import numpy as np
 import pytest
 
 from mapcli.errors import FitError
-from mapcli.wrench_models import (
-    AXES,
-    AxisGP,
-    InputScaling,
-    WrenchModel,
-    _Objective,
-    cholesky,
-    embed_inputs,
-    fit_axis,
-    fit_wrench_model,
-    kernel_matrix,
-    log_marginal_likelihood,
-    squared_distances,
-)
+from mapcli.model.axes import AXES
+from mapcli.model.gp import AxisGP, WrenchModel, fit_axis
+from mapcli.model.kernel import KERNEL, InputScaling, embed_inputs, squared_distances
+from mapcli.model.numerics import cholesky
+from mapcli.model.optimise import Objective, log_marginal_likelihood
 
 
 def random_quaternions(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -112,7 +103,7 @@ def test_kernel_is_positive_definite_on_rotations() -> None:
     q = random_quaternions(rng, n)
     inputs = embed_inputs(np.zeros(n), np.zeros((n, 3)), q, InputScaling(1.0, 1.0))
     for theta1 in (0.5, 5.0, 50.0):
-        k = kernel_matrix(inputs, inputs, 2.0, theta1)
+        k = KERNEL(inputs, inputs, 2.0, theta1)
         np.testing.assert_allclose(k, k.T)
         assert np.linalg.eigvalsh(k).min() > -1e-10
         # the seed's phi term: k = theta0 exp(-theta1/2 (1 - <q, q'>^2))
@@ -181,7 +172,7 @@ def test_duplicated_inputs_fall_back_to_jitter() -> None:
     log_params = np.array([3.0, 0.0, -60.0])  # sigma2 ~ 1e-26: K is singular
     value, grad = log_marginal_likelihood(doubled, w, log_params)
     assert math.isfinite(value) and np.all(np.isfinite(grad))
-    objective = _Objective(squared_distances(doubled, doubled), w)
+    objective = Objective(squared_distances(doubled, doubled), w)
     assert objective(log_params)[0] == value
     assert objective.last_jitter > 0.0
     gp = fit_axis(doubled, w, "fz")
@@ -193,15 +184,15 @@ def test_duplicated_inputs_fall_back_to_jitter() -> None:
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_optimum_at_least_as_good_as_sklearn(seed: int) -> None:
-    from mapcli.wrench_models import _axis_bounds, _prepare
+    from mapcli.model.optimise import prepare
 
     t, position, q, wrench = snap_fit_run(60, seed, shift=0.05 * seed, amp=1.0 + 0.3 * seed)
     inputs = embed_inputs(t, position, q, InputScaling.from_demo(t, position))
-    _, theta1_bounds, _ = _prepare(inputs)
+    _, theta1_bounds, _ = prepare(inputs)
     for k in (0, 1, 2):
         w = wrench[:, k]
         ours = fit_axis(inputs, w, AXES[k], restarts=2)
-        bounds = _axis_bounds(w, theta1_bounds)
+        bounds = KERNEL.bounds(w, theta1_bounds)
         m2 = float(np.mean(w * w))
         gpr = sklearn_gpr(0.9 * m2, 1.0 / float(np.median(squared_distances(inputs, inputs))),
                           0.1 * m2, bounds=bounds, restarts=2, seed=seed)
@@ -215,13 +206,13 @@ def test_optimum_at_least_as_good_as_sklearn(seed: int) -> None:
 def test_fit_wrench_model_shapes_and_covariance() -> None:
     t, position, q, wrench = snap_fit_run(50)
     scaling = InputScaling.from_demo(t, position)
-    model = fit_wrench_model(t, position, q, wrench, scaling, jobs=1)
+    model = WrenchModel.fit(t, position, q, wrench, scaling, jobs=1)
     assert isinstance(model, WrenchModel)
     assert [gp.axis for gp in model.axes] == list(AXES)
     assert model.inputs.shape == (50, 14) and model.n_steps == 50
     gp = model.axes[2]
     cov = model.covariance(2)
-    expected = kernel_matrix(model.inputs, model.inputs, gp.theta0, gp.theta1)
+    expected = KERNEL(model.inputs, model.inputs, gp.theta0, gp.theta1)
     np.testing.assert_allclose(cov, expected + (gp.sigma2 + gp.jitter) * np.eye(50))
     # the stored likelihood is eq. 4 at the stored hyperparameters
     value, _ = log_marginal_likelihood(model.inputs, wrench[:, 2],
@@ -234,9 +225,9 @@ def test_fit_wrench_model_shapes_and_covariance() -> None:
 def test_results_do_not_depend_on_jobs_and_match_fit_axis() -> None:
     t, position, q, wrench = snap_fit_run(90, seed=5)  # >= 80 steps: the grid uses threads
     scaling = InputScaling.from_demo(t, position)
-    one = fit_wrench_model(t, position, q, wrench, scaling, jobs=1)
-    two = fit_wrench_model(t, position, q, wrench, scaling, jobs=2)
-    again = fit_wrench_model(t, position, q, wrench, scaling)
+    one = WrenchModel.fit(t, position, q, wrench, scaling, jobs=1)
+    two = WrenchModel.fit(t, position, q, wrench, scaling, jobs=2)
+    again = WrenchModel.fit(t, position, q, wrench, scaling)
     assert one.axes == two.axes == again.axes
     assert fit_axis(one.inputs, wrench[:, 1], "fy") == one.axes[1]
     assert all(isinstance(gp, AxisGP) for gp in one.axes)
@@ -247,7 +238,7 @@ def test_constant_wrench_axis_is_a_fit_error() -> None:
     wrench[:, 4] = 0.25
     scaling = InputScaling.from_demo(t, position)
     with pytest.raises(FitError, match=r"wrench axis ty is constant \(0.25\)"):
-        fit_wrench_model(t, position, q, wrench, scaling)
+        WrenchModel.fit(t, position, q, wrench, scaling)
 
 
 @pytest.mark.parametrize(("change", "message"), [
@@ -259,16 +250,16 @@ def test_bad_runs_are_fit_errors(change, message: str) -> None:  # noqa: ANN001
     change(arrays)
     t, position, q, wrench = arrays
     with pytest.raises(FitError, match=message):
-        fit_wrench_model(t, position, q, wrench, InputScaling(2.0, 0.01))
+        WrenchModel.fit(t, position, q, wrench, InputScaling(2.0, 0.01))
 
 
 def test_mismatched_shapes_and_options_are_fit_errors() -> None:
     t, position, q, wrench = snap_fit_run(30)
     scaling = InputScaling.from_demo(t, position)
     with pytest.raises(FitError, match="expected"):
-        fit_wrench_model(t, position, q, wrench[:-1], scaling)
+        WrenchModel.fit(t, position, q, wrench[:-1], scaling)
     with pytest.raises(FitError, match="jobs"):
-        fit_wrench_model(t, position, q, wrench, scaling, jobs=0)
+        WrenchModel.fit(t, position, q, wrench, scaling, jobs=0)
     with pytest.raises(FitError, match="identical"):
-        fit_wrench_model(np.zeros(30), np.zeros((30, 3)), np.tile([0, 0, 0, 1.0], (30, 1)),
+        WrenchModel.fit(np.zeros(30), np.zeros((30, 3)), np.tile([0, 0, 0, 1.0], (30, 1)),
                          wrench, scaling)
