@@ -111,3 +111,16 @@ def test_import_does_not_load_sklearn() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_axis_log_likelihood_is_the_per_feature_normal_density() -> None:
+    from scipy.stats import norm
+
+    X, labels = training_set(seed=3)
+    nb = fit_naive_bayes(X, labels)
+    per_axis = nb.axis_log_likelihood(X[:5])                          # (5, 2, 6)
+    assert per_axis.shape == (5, 2, 6)
+    expected = norm.logpdf(X[:5, None, :], loc=nb.theta[None], scale=np.sqrt(nb.var)[None])
+    np.testing.assert_allclose(per_axis, expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.log(nb.class_prior) + per_axis.sum(axis=2),
+                               nb.joint_log_likelihood(X[:5]), rtol=1e-12)

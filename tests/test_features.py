@@ -177,3 +177,23 @@ def test_step_mismatch_and_unknown_kind() -> None:
         similarity_features(model(n=30), model(n=31), "paper")
     with pytest.raises(UsageError, match="choose one of paper, bhattacharyya, predictive"):
         similarity_features(model(), model(), "cosine")
+
+
+def test_one_kind_check_everywhere(tmp_path) -> None:  # noqa: ANN001
+    import subprocess
+    import sys
+
+    from mapcli.errors import UnknownFeatureKind
+    from mapcli.features import check_feature_kind
+
+    assert [check_feature_kind(k) for k in FEATURE_KINDS] == list(FEATURE_KINDS)
+    with pytest.raises(UnknownFeatureKind) as caught:
+        check_feature_kind("cosine")
+    assert isinstance(caught.value, UsageError) and caught.value.kind == "cosine"
+    message = "unknown feature kind 'cosine'; choose one of paper, bhattacharyya, predictive"
+    assert str(caught.value) == message
+    result = subprocess.run([sys.executable, "-m", "mapcli", "evaluate", str(tmp_path),
+                             "--features", "cosine"], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 2
+    assert result.stderr.strip() == f"Error: {message}"

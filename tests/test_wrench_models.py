@@ -263,3 +263,72 @@ def test_mismatched_shapes_and_options_are_fit_errors() -> None:
     with pytest.raises(FitError, match="identical"):
         WrenchModel.fit(np.zeros(30), np.zeros((30, 3)), np.tile([0, 0, 0, 1.0], (30, 1)),
                          wrench, scaling)
+
+
+# -- the kernel object, predict and the payload ------------------------------------------------
+
+
+def test_kernel_names_itself_as_stored_in_the_shipped_model() -> None:
+    import json
+    from pathlib import Path
+
+    from mapcli.model_store import load_joblib
+
+    model_dir = Path(__file__).resolve().parent.parent / "sample_logs" / "model"
+    stored = json.loads((model_dir / "manifest.json").read_text())["demos"]["default"]["kernel"]
+    path = model_dir / "demos" / "default" / "wrench_model.joblib"
+    payload = load_joblib(path.read_bytes(), path)
+    assert KERNEL.name == stored == payload["kernel"] == str(KERNEL)
+    assert KERNEL.hyperparameter_names == ("theta0", "theta1", "sigma2")
+
+
+def test_kernel_bounds_follow_the_axis_data() -> None:
+    t, position, q, wrench = snap_fit_run(40)
+    inputs = embed_inputs(t, position, q, InputScaling.from_demo(t, position))
+    d2 = squared_distances(inputs, inputs)
+    w = wrench[:, 2]
+    bounds = KERNEL.bounds(w, KERNEL.theta1_bounds(d2))
+    m2 = float(np.mean(w * w))
+    assert bounds.shape == (3, 2) and np.all(bounds[:, 0] < bounds[:, 1])
+    np.testing.assert_allclose(np.exp(bounds[0]), [1e-6 * m2, 1e2 * m2], rtol=1e-12)
+    assert math.exp(bounds[1, 0]) == pytest.approx(1e-8 / float(d2.max()), rel=1e-12)
+
+
+def test_predict_is_gp_regression() -> None:
+    t, position, q, wrench = snap_fit_run(40)
+    scaling = InputScaling.from_demo(t, position)
+    model = WrenchModel.fit(t, position, q, wrench, scaling, jobs=1, axes=("fx", "fz"))
+    new = embed_inputs(t[::3] + 0.01, position[::3], q[::3], scaling)        # (M, 14)
+    for k, gp in enumerate(model.axes):
+        k_inv = np.linalg.inv(model.covariance(k))
+        cross = KERNEL(model.inputs, new, gp.theta0, gp.theta1)
+        mean = cross.T @ k_inv @ model.wrench[:, k]
+        cov = KERNEL(new, new, gp.theta0, gp.theta1) - cross.T @ k_inv @ cross
+        scale = float(np.max(np.abs(model.wrench[:, k])))
+        np.testing.assert_allclose(model.predict(new, k), mean, atol=1e-8 * scale)
+        mu, got_cov = model.predict(new, k, return_cov=True)
+        np.testing.assert_allclose(got_cov, cov, atol=1e-8 * gp.theta0)
+        assert np.array_equal(got_cov, got_cov.T)
+        _, std = model.predict(new, k, return_std=True)
+        np.testing.assert_allclose(std**2, np.maximum(np.diag(cov), 0.0), atol=1e-8 * gp.theta0)
+        _, noisy = model.predict(new, k, return_std=True, noise=True)
+        np.testing.assert_allclose(noisy**2, std**2 + gp.sigma2, rtol=1e-12)
+    with pytest.raises(ValueError, match="at most one"):
+        model.predict(new, 0, return_std=True, return_cov=True)
+
+
+def test_payload_round_trip() -> None:
+    from mapcli.errors import ModelError
+
+    t, position, q, wrench = snap_fit_run(30)
+    scaling = InputScaling.from_demo(t, position)
+    model = WrenchModel.fit(t, position, q, wrench, scaling, jobs=1, axes=("fy", "tz"))
+    payload = model.to_dict()
+    assert payload["kernel"] == KERNEL.name and [a["axis"] for a in payload["axes"]] == ["fy",
+                                                                                          "tz"]
+    back = WrenchModel.from_dict(payload, t, position, q, wrench, ("fy", "tz"))
+    assert back.axes == model.axes and back.scaling == model.scaling
+    assert np.array_equal(back.inputs, model.inputs) and np.array_equal(back.wrench,
+                                                                        model.wrench)
+    with pytest.raises(ModelError, match="manifest lists fx"):
+        WrenchModel.from_dict(payload, t, position, q, wrench, ("fx",))
