@@ -16,14 +16,9 @@ from mapcli.features import (
     log_affinity,
     similarity_features,
 )
-from mapcli.wrench_models import (
-    AXES,
-    AxisGP,
-    InputScaling,
-    WrenchModel,
-    embed_inputs,
-    kernel_matrix,
-)
+from mapcli.model.axes import AXES
+from mapcli.model.gp import AxisGP, WrenchModel
+from mapcli.model.kernel import KERNEL, InputScaling, embed_inputs
 
 
 def random_spd(rng: np.random.Generator, n: int, scale: float = 1.0) -> np.ndarray:
@@ -159,8 +154,8 @@ def test_predictive_matches_a_direct_computation() -> None:
     def posterior(m: WrenchModel, k: int) -> tuple[np.ndarray, np.ndarray]:
         gp = m.axes[k]
         k_inv = np.linalg.inv(m.covariance(k))
-        cross = kernel_matrix(m.inputs, demo.inputs, gp.theta0, gp.theta1)
-        prior = kernel_matrix(demo.inputs, demo.inputs, gp.theta0, gp.theta1)
+        cross = KERNEL(m.inputs, demo.inputs, gp.theta0, gp.theta1)
+        prior = KERNEL(demo.inputs, demo.inputs, gp.theta0, gp.theta1)
         return cross.T @ k_inv @ m.wrench[:, k], prior - cross.T @ k_inv @ cross
 
     expected = []
@@ -182,3 +177,23 @@ def test_step_mismatch_and_unknown_kind() -> None:
         similarity_features(model(n=30), model(n=31), "paper")
     with pytest.raises(UsageError, match="choose one of paper, bhattacharyya, predictive"):
         similarity_features(model(), model(), "cosine")
+
+
+def test_one_kind_check_everywhere(tmp_path) -> None:  # noqa: ANN001
+    import subprocess
+    import sys
+
+    from mapcli.errors import UnknownFeatureKind
+    from mapcli.features import check_feature_kind
+
+    assert [check_feature_kind(k) for k in FEATURE_KINDS] == list(FEATURE_KINDS)
+    with pytest.raises(UnknownFeatureKind) as caught:
+        check_feature_kind("cosine")
+    assert isinstance(caught.value, UsageError) and caught.value.kind == "cosine"
+    message = "unknown feature kind 'cosine'; choose one of paper, bhattacharyya, predictive"
+    assert str(caught.value) == message
+    result = subprocess.run([sys.executable, "-m", "mapcli", "evaluate", str(tmp_path),
+                             "--features", "cosine"], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 2
+    assert result.stderr.strip() == f"Error: {message}"
