@@ -61,7 +61,7 @@ NEEDED = ("import numpy, scipy.linalg, scipy.optimize, threadpoolctl, joblib, mc
 # Not needed to assess: heavy third-party packages, and mapcli's modules that only
 # train, report, evaluate or simulate use (matplotlib and scikit-learn live there).
 HEAVY = ("sklearn", "matplotlib", "PIL", "pandas", "torch", "IPython", "mapcli.report",
-         "mapcli.evaluation", "mapcli.baselines", "mapcli.simulate", "mapcli.sim_tasks")
+         "mapcli.evaluation", "mapcli.baselines", "mapcli.sim")
 
 
 def timed_run(argv: list[str], env: dict[str, str]) -> tuple[float, float, int, int]:

@@ -627,7 +627,7 @@ def simulate(
     Example: mapcli simulate sample_logs --seed 0
     """
     try:
-        from mapcli.simulate import TASKS, generate_dataset_tree
+        from mapcli.sim import TASKS, generate_dataset_tree
 
         unknown = sorted(set(task or []) - set(TASKS))
         if unknown:

@@ -1,6 +1,6 @@
 """The synthetic sample logs: regeneration, streams, labels, goal-relative outcomes, size.
 
-The committed ``sample_logs/`` come from :func:`mapcli.simulate.generate_dataset_tree`
+The committed ``sample_logs/`` come from :func:`mapcli.sim.generate_dataset_tree`
 with seed 0; these tests regenerate one dataset of each task and read the
 committed files back with the real MCAP reader and ROS 2 decoder.
 """
@@ -17,9 +17,9 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from mapcli import simulate
+from mapcli import sim
 from mapcli.errors import UsageError
-from mapcli.simulate import GOAL_TOPIC, LAYOUT, POSE_TOPIC, TASKS, WRENCH_TOPIC
+from mapcli.sim import GOAL_TOPIC, LAYOUT, POSE_TOPIC, TASKS, WRENCH_TOPIC
 
 SAMPLE_LOGS = Path(__file__).resolve().parents[1] / "sample_logs"
 BUDGET_BYTES = 15_000_000
@@ -73,7 +73,7 @@ def goal_frame(log: dict[str, list]) -> np.ndarray:
 @pytest.fixture(scope="module")
 def regenerated(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("sample_logs")
-    simulate.generate_dataset_tree(out, seed=0, datasets=[1])
+    sim.generate_dataset_tree(out, seed=0, datasets=[1])
     return out
 
 
@@ -91,8 +91,8 @@ def test_regenerated_subset_is_byte_identical(regenerated: Path) -> None:
 
 
 def test_simulate_run_is_deterministic() -> None:
-    runs = [simulate.simulate_run("tweeter_snap_fit", kind="demo", success=True, demo_style=1,
-                                  rng=np.random.default_rng(7)) for _ in range(2)]
+    runs = [sim.simulate_run("tweeter_snap_fit", kind="demo", success=True, demo_style=1,
+                             rng=np.random.default_rng(7)) for _ in range(2)]
     for name in ("wrench", "wrench_log_ns", "position_m", "orientation_xyzw", "goal_position_m"):
         np.testing.assert_array_equal(getattr(runs[0], name), getattr(runs[1], name))
 
@@ -198,13 +198,13 @@ def test_size_budget() -> None:
 
 def test_errors_speak_to_the_operator(tmp_path: Path) -> None:
     with pytest.raises(UsageError, match="unknown task 'peg_in_hole'; available: square_snap"):
-        simulate.generate_dataset_tree(tmp_path, tasks=["peg_in_hole"])
+        sim.generate_dataset_tree(tmp_path, tasks=["peg_in_hole"])
     with pytest.raises(UsageError, match="available: jam, partial_snap"):
-        simulate.simulate_run("square_snap_fit", kind="reproduction", success=False,
-                              demo_style=1, rng=np.random.default_rng(0), failure_mode="melted")
+        sim.simulate_run("square_snap_fit", kind="reproduction", success=False,
+                         demo_style=1, rng=np.random.default_rng(0), failure_mode="melted")
     with pytest.raises(UsageError, match="demos are successes"):
-        simulate.simulate_run("screwing", kind="demo", success=False, demo_style=1,
-                              rng=np.random.default_rng(0))
+        sim.simulate_run("screwing", kind="demo", success=False, demo_style=1,
+                         rng=np.random.default_rng(0))
     with pytest.raises(UsageError, match="datasets 1..1, not 2"):
-        simulate.generate_dataset(tmp_path, "tweeter_snap_fit", 2)
+        sim.generate_dataset(tmp_path, "tweeter_snap_fit", 2)
     assert not any(tmp_path.iterdir())
