@@ -673,3 +673,28 @@ def write_silent_json_log(
     if goal is not None:
         channels.append(silent_json_channel(goal_topic, poses(goal_t, goal_rows), schema))
     return write_channels_log(path, [*channels, *extra_channels], indexed=indexed)
+
+
+def write_plain_ros2(path: Path, arrays: dict[str, Any], *, crcs: bool,
+                     compression: str = "none", chunk_size: int = 4096) -> Path:
+    """A ROS 2 log like the toy ones (``snap_fit_arrays``), written with chosen chunk CRCs
+    and compression, in small chunks so that damage lands in one of many."""
+    from mcap.writer import CompressionType
+    from mcap_ros2.writer import Writer
+
+    kind = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD}[compression]
+    with open(path, "wb") as f:
+        writer = Writer(f, chunk_size=chunk_size, compression=kind, enable_crcs=crcs)
+        types = {"wrench": "geometry_msgs/msg/WrenchStamped",
+                 "pose": "geometry_msgs/msg/PoseStamped"}
+        schemas = {k: writer.register_msgdef(v, msg_definition(v)) for k, v in types.items()}
+        rows = [[(WRENCH_TOPIC, "wrench", int(t), v)
+                 for t, v in zip(arrays["wrench_t_ns"], arrays["wrench"], strict=True)],
+                [(POSE_TOPIC, "pose", int(t), v)
+                 for t, v in zip(arrays["pose_t_ns"], arrays["pose"], strict=True)],
+                [(GOAL_TOPIC, "pose", int(arrays["pose_t_ns"][0]), arrays["goal"])]]
+        for topic, role, t, values in interleave(rows):
+            writer.write_message(topic, schemas[role], ros_message(types[role], values, t),
+                                 log_time=t)
+        writer.finish()
+    return path
