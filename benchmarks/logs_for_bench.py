@@ -2,7 +2,7 @@
 
 ``write_log(path, seconds)`` writes ``seconds`` of F/T (WrenchStamped) at
 1 kHz and pose (PoseStamped) at 100 Hz, plus a goal, with the test suite's
-real writer (``tests/writers.py`` ``write_ros2_log``, i.e. ``mcap_ros2.writer``),
+real writer (``tests/helpers/writers.py`` ``write_ros2_log``, i.e. ``mcap_ros2.writer``),
 zstd chunks of 1 MiB as a recorder writes them. Logs are cached by name in
 the work folder, so a rerun does not rewrite them.
 
@@ -32,7 +32,7 @@ def write_log(workdir: Path, seconds: int) -> Path:
     if path.exists():
         return path
     sys.path.insert(0, str(REPO / "tests"))
-    from writers import T0_NS, write_ros2_log
+    from helpers.writers import T0_NS, write_ros2_log
 
     workdir.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seconds)

@@ -42,7 +42,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import numpy as np  # noqa: E402
-from conftest import write_dataset  # noqa: E402
+from helpers.toy import write_dataset  # noqa: E402
 from test_fuzz import mutate, random_ops, run_case, write_bases  # noqa: E402
 
 OUTCOMES = ("ok", "recovered", "error", "crash")

@@ -2,18 +2,12 @@
 
 import json
 import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from helpers.cli import run_mapcli
 
 from mapcli.runs import load_run
-
-
-def mapcli(*args, cwd=None, env=None):
-    return subprocess.run([sys.executable, "-m", "mapcli", *map(str, args)],
-                          capture_output=True, text=True, cwd=cwd, env=env, timeout=120)
 
 
 def assert_clean_error(result, *fragments):
@@ -28,14 +22,14 @@ def assert_clean_error(result, *fragments):
 
 def test_exit_codes_and_json_lines(toy_model, toy_dataset):
     ok, bad = toy_dataset / "rep_01.mcap", toy_dataset / "rep_08.mcap"
-    passed = mapcli("assess", "-m", toy_model, "--json", ok)
+    passed = run_mapcli("assess", "-m", toy_model, "--json", ok)
     assert passed.returncode == 0, passed.stderr
     record = json.loads(passed.stdout)
     assert record["verdict"] == "pass" and record["log"] == str(ok)
     assert set(record["features"]) == {"fx", "fy", "fz", "tx", "ty", "tz"}
     assert set(record) == {"log", "verdict", "p_success", "features", "feature_kind", "demo",
                            "model", "elapsed_s", "warnings"}
-    failed = mapcli("assess", "-m", toy_model, "--json", ok, bad)
+    failed = run_mapcli("assess", "-m", toy_model, "--json", ok, bad)
     assert failed.returncode == 1
     assert [json.loads(line)["verdict"] for line in failed.stdout.splitlines()] == ["pass",
                                                                                     "fail"]
@@ -45,7 +39,7 @@ def test_a_bad_log_among_good_ones_exits_2_and_the_rest_are_assessed(toy_model, 
                                                                      tmp_path):
     junk = tmp_path / "junk.mcap"
     junk.write_bytes(b"\x00" * 100)
-    result = mapcli("assess", "-m", toy_model, "--json", toy_dataset / "rep_01.mcap", junk)
+    result = run_mapcli("assess", "-m", toy_model, "--json", toy_dataset / "rep_01.mcap", junk)
     assert result.returncode == 2
     lines = [json.loads(line) for line in result.stdout.splitlines()]
     assert lines[0]["verdict"] == "pass"
@@ -57,63 +51,64 @@ def test_model_dir_from_environment(toy_model, toy_dataset):
     import os
 
     env = {**os.environ, "MAPCLI_MODEL_DIR": str(toy_model)}
-    result = mapcli("assess", toy_dataset / "rep_01.mcap", env=env)
+    result = run_mapcli("assess", toy_dataset / "rep_01.mcap", env=env)
     assert result.returncode == 0, result.stderr
     assert "PASS" in result.stdout
 
 
 def test_missing_model_is_one_clean_line(tmp_path, toy_dataset):
-    result = mapcli("assess", "-m", tmp_path / "nope", toy_dataset / "rep_01.mcap")
+    result = run_mapcli("assess", "-m", tmp_path / "nope", toy_dataset / "rep_01.mcap")
     assert_clean_error(result, "nope: no model directory", "mapcli fit-demo")
-    as_json = mapcli("assess", "-m", tmp_path / "nope", "--json", toy_dataset / "rep_01.mcap")
+    as_json = run_mapcli("assess", "-m", tmp_path / "nope", "--json", toy_dataset / "rep_01.mcap")
     assert json.loads(as_json.stdout)["error"].endswith("(or set MAPCLI_MODEL_DIR)")
 
 
 def test_ingest_writes_npz_and_a_failure_writes_nothing(tmp_path, toy_dataset):
     out = tmp_path / "out.npz"
-    result = mapcli("ingest", toy_dataset / "rep_01.mcap", "-o", out, "--samples", 30)
+    result = run_mapcli("ingest", toy_dataset / "rep_01.mcap", "-o", out, "--samples", 30)
     assert result.returncode == 0, result.stderr
     run = load_run(out)
     assert run.n_steps == 30
     assert np.linalg.norm(run.position[-1]) < 1e-3  # a success ends at the goal
     before = out.read_bytes()
-    bad = mapcli("ingest", tmp_path / "missing.mcap", "-o", out)
+    bad = run_mapcli("ingest", tmp_path / "missing.mcap", "-o", out)
     assert_clean_error(bad, "missing.mcap")
     assert out.read_bytes() == before
     # Several logs: one bad one, nothing written.
     out_dir = tmp_path / "many"
-    many = mapcli("ingest", toy_dataset / "rep_01.mcap", tmp_path / "missing.mcap",
-                  "--out-dir", out_dir)
+    many = run_mapcli("ingest", toy_dataset / "rep_01.mcap", tmp_path / "missing.mcap",
+                      "--out-dir", out_dir)
     assert many.returncode == 2 and not out_dir.exists()
 
 
 def test_ingest_is_byte_reproducible(tmp_path, toy_dataset):
     # Same bytes on one machine: both files are written here, by this test.
     for name in ("a", "b"):
-        assert mapcli("ingest", toy_dataset / "rep_03.mcap", "-o",
-                      tmp_path / f"{name}.npz").returncode == 0
+        assert run_mapcli("ingest", toy_dataset / "rep_03.mcap", "-o",
+                          tmp_path / f"{name}.npz").returncode == 0
     assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "b.npz").read_bytes()
 
 
 def test_malformed_goal_is_a_usage_error(tmp_path, toy_dataset):
-    result = mapcli("ingest", toy_dataset / "rep_01.mcap", "-o", tmp_path / "x.npz",
-                    "--goal", "1,2,3")
+    result = run_mapcli("ingest", toy_dataset / "rep_01.mcap", "-o", tmp_path / "x.npz",
+                        "--goal", "1,2,3")
     assert_clean_error(result, "malformed --goal '1,2,3'", "x,y,z,qx,qy,qz,qw")
     assert not (tmp_path / "x.npz").exists()
 
 
 def test_train_from_flags_and_info(tmp_path, toy_dataset):
     model = tmp_path / "m"
-    fit = mapcli("fit-demo", toy_dataset / "demo.mcap", "-m", model, "--samples", 40, "-j", 1)
+    fit = run_mapcli("fit-demo", toy_dataset / "demo.mcap", "-m", model, "--samples", 40, "-j", 1)
     assert fit.returncode == 0, fit.stderr
-    train = mapcli("train", "-m", model, "--features", "bhattacharyya",
-                   *[a for i in (1, 2, 3) for a in ("--success", toy_dataset / f"rep_0{i}.mcap")],
-                   *[a for i in (5, 6, 7) for a in ("--failure", toy_dataset / f"rep_0{i}.mcap")])
+    train = run_mapcli(
+        "train", "-m", model, "--features", "bhattacharyya",
+        *[a for i in (1, 2, 3) for a in ("--success", toy_dataset / f"rep_0{i}.mcap")],
+        *[a for i in (5, 6, 7) for a in ("--failure", toy_dataset / f"rep_0{i}.mcap")])
     assert train.returncode == 0, train.stderr
     assert "leave-one-out accuracy" in train.stdout
-    info = mapcli("info", model)
+    info = run_mapcli("info", model)
     assert "features bhattacharyya" in info.stdout and "3 successes + 3 failures" in info.stdout
-    log_info = mapcli("info", toy_dataset / "demo.mcap")
+    log_info = run_mapcli("info", toy_dataset / "demo.mcap")
     assert "/ft_sensor/wrench" in log_info.stdout and "name contains 'goal'" in log_info.stdout
 
 
@@ -121,8 +116,8 @@ def test_train_with_one_class_is_refused_and_model_kept(tmp_path, toy_model, toy
     model = tmp_path / "m"
     shutil.copytree(toy_model, model)
     before = (model / "manifest.json").read_bytes()
-    result = mapcli("train", "-m", model, "--success", toy_dataset / "rep_01.mcap",
-                    "--success", toy_dataset / "rep_02.mcap")
+    result = run_mapcli("train", "-m", model, "--success", toy_dataset / "rep_01.mcap",
+                        "--success", toy_dataset / "rep_02.mcap")
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "Error: all 2 training runs are labelled 'success'; label at least one success and " \
            "one failure run to train" in result.stderr
@@ -132,6 +127,6 @@ def test_train_with_one_class_is_refused_and_model_kept(tmp_path, toy_model, toy
 @pytest.mark.parametrize("command", ["ingest", "info", "fit-demo", "train", "assess",
                                      "evaluate", "simulate"])
 def test_every_help_has_an_example(command):
-    result = mapcli(command, "--help")
+    result = run_mapcli(command, "--help")
     assert result.returncode == 0
     assert "Example: mapcli " + command in " ".join(result.stdout.split())

@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from test_reliability import assert_trouble, mapcli, tree
+from helpers.cli import assert_trouble, mapcli_argv, run_mapcli, station_env, tree
 
 from mapcli.model_store import _TMP_PREFIX, sha256_bytes
 
@@ -61,9 +61,8 @@ KILLS_IN_WRITE = 2  # ...and after its staging directory appeared
 
 
 def start(*args: Any, cwd: Path) -> subprocess.Popen[str]:
-    """``python -m mapcli ARGS`` started in the background (env as ``mapcli()`` sets it)."""
-    env = {k: v for k, v in os.environ.items() if k not in ("MAPCLI_MODEL_DIR", "MAPCLI_DEBUG")}
-    return subprocess.Popen([sys.executable, "-m", "mapcli", *map(str, args)], cwd=cwd, env=env,
+    """``python -m mapcli ARGS`` started in the background (env as ``run_mapcli()`` sets it)."""
+    return subprocess.Popen(mapcli_argv(*args), cwd=cwd, env=station_env(),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -183,7 +182,7 @@ def run_pipeline(cwd: Path, jobs: int, models: Models) -> Pipeline:
 
     def timed(name: str, *args: Any, codes: tuple[int, ...] = (0,)) -> Any:
         begun = time.perf_counter()
-        result = ok(mapcli(*args, cwd=cwd), *codes)
+        result = ok(run_mapcli(*args, cwd=cwd), *codes)
         seconds[name] = time.perf_counter() - begun
         return result
 
@@ -212,8 +211,8 @@ def models(tmp_path_factory: pytest.TempPathFactory, toy_dataset: Path) -> Model
 
     def train_b() -> None:
         copy_model(found.base, found.model_b)
-        ok(mapcli(*found.train_b("model_b"), cwd=cwd))
-        found.assess_b_stdout = ok(mapcli(*found.assess("model_b"), cwd=cwd), 0, 1).stdout
+        ok(run_mapcli(*found.train_b("model_b"), cwd=cwd))
+        found.assess_b_stdout = ok(run_mapcli(*found.assess("model_b"), cwd=cwd), 0, 1).stdout
 
     with ThreadPoolExecutor(2) as pool:  # run 3 starts seconds later: time stamps would show
         found.runs = list(pool.map(lambda jobs: run_pipeline(root / f"run{jobs}", jobs, found),
@@ -305,7 +304,7 @@ def test_assess_reads_the_old_or_the_new_model_while_writers_replace_it(
     def write_loop() -> None:
         i = 0
         while (time.monotonic() < deadline or i < len(writers)) and not failures:
-            result = mapcli(*writers[i % len(writers)], cwd=tmp_path)
+            result = run_mapcli(*writers[i % len(writers)], cwd=tmp_path)
             if result.returncode != 0:
                 failures.append(f"writer {writers[i % len(writers)][:2]}: {result.stderr}")
             writes.append(str(writers[i % len(writers)][0]))
@@ -313,7 +312,7 @@ def test_assess_reads_the_old_or_the_new_model_while_writers_replace_it(
 
     def read_loop() -> None:
         while writer.is_alive() and not failures:
-            result = mapcli(*models.assess(), cwd=tmp_path)
+            result = run_mapcli(*models.assess(), cwd=tmp_path)
             got = records(result.stdout, keep_model=False) if result.stdout else []
             names = [name for name, lines in expected.items() if got == lines]
             code = 1 if any(r["verdict"] == "fail" for r in got) else 0
@@ -389,7 +388,7 @@ def test_a_killed_writer_leaves_the_old_model_or_the_new_one_whole(
     reference.mkdir()
     new_model = copy_model(model_a, reference / "model")
     begun = time.perf_counter()
-    ok(mapcli(*args, cwd=reference))
+    ok(run_mapcli(*args, cwd=reference))
     seconds = time.perf_counter() - begun
     known = {"old": model_state(model_a), "new": model_state(new_model)}
     if command == "train":
@@ -427,9 +426,9 @@ def test_a_killed_writer_leaves_the_old_model_or_the_new_one_whole(
     os.kill(proc.pid, signal.SIGSTOP)
     try:
         with ThreadPoolExecutor(3) as pool:
-            frozen_assess = pool.submit(mapcli, *models.assess(), cwd=work)
-            frozen_info = pool.submit(mapcli, "info", "model", cwd=work)
-            second_writer = pool.submit(mapcli, *models.train_a(), cwd=work)
+            frozen_assess = pool.submit(run_mapcli, *models.assess(), cwd=work)
+            frozen_info = pool.submit(run_mapcli, "info", "model", cwd=work)
+            second_writer = pool.submit(run_mapcli, *models.train_a(), cwd=work)
         result = ok(frozen_assess.result(), 0, 1)
         assert result.stderr == ""
         assert records(result.stdout, keep_model=False) in (verdicts["old"], verdicts["new"])
@@ -447,7 +446,7 @@ def test_a_killed_writer_leaves_the_old_model_or_the_new_one_whole(
 
     # the next writer removes every leftover and succeeds (train A: the classifier A again)
     before = model_state(model)
-    ok(mapcli(*models.train_a(), cwd=work))
+    ok(run_mapcli(*models.train_a(), cwd=work))
     assert siblings(model) == ["model", "model.lock"]
     assert model_state(model) == (known["old"] if command == "train" else before)
     assert assessed(models, model) == models.expected["A"]

@@ -11,7 +11,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from test_cli import mapcli
+from helpers.cli import run_mapcli
 
 STEM = "Warning: "
 SUMMARY_NOTE = "the summary section is missing or damaged; read by scanning"
@@ -39,7 +39,7 @@ def test_jobs_0_is_an_option_error_not_a_log_error(command, tmp_path, toy_model,
             "train": ("train", toy_dataset / "labels.csv", "-m", tmp_path / "new"),
             "assess": ("assess", "-m", toy_model, log),
             "evaluate": ("evaluate", toy_dataset)}[command]
-    result = mapcli(*args, "-j", 0)
+    result = run_mapcli(*args, "-j", 0)
     one_error(result, "--jobs must be at least 1 (got 0)")
     assert result.stdout == ""
     assert not (tmp_path / "new").exists()
@@ -54,18 +54,18 @@ def test_jobs_0_is_an_option_error_not_a_log_error(command, tmp_path, toy_model,
 def test_bad_option_values_name_the_option_and_print_one_json_error(args, message, toy_model,
                                                                      toy_dataset):
     log = toy_dataset / "rep_01.mcap"
-    one_error(mapcli("assess", "-m", toy_model, *args, log), message)
-    as_json = mapcli("assess", "-m", toy_model, "--json", *args, log)
+    one_error(run_mapcli("assess", "-m", toy_model, *args, log), message)
+    as_json = run_mapcli("assess", "-m", toy_model, "--json", *args, log)
     one_error(as_json, message)
     assert [json.loads(line) for line in as_json.stdout.splitlines()] == [{"error": message}]
 
 
 def test_bad_values_of_other_commands(tmp_path, toy_dataset):
-    one_error(mapcli("evaluate", toy_dataset, "--folds", 1),
+    one_error(run_mapcli("evaluate", toy_dataset, "--folds", 1),
               "--folds must be at least 2 (got 1)")
-    one_error(mapcli("ingest", toy_dataset / "rep_01.mcap", "--samples", "2.5"),
+    one_error(run_mapcli("ingest", toy_dataset / "rep_01.mcap", "--samples", "2.5"),
               "--samples must be a whole number (got 2.5)")
-    one_error(mapcli("ingest", toy_dataset / "rep_01.mcap", "--time-base", "gps"),
+    one_error(run_mapcli("ingest", toy_dataset / "rep_01.mcap", "--time-base", "gps"),
               "--time-base must be header or log (got 'gps')")
     assert list(tmp_path.iterdir()) == []
 
@@ -84,8 +84,8 @@ def test_bad_values_of_other_commands(tmp_path, toy_dataset):
                             "see `mapcli --help`"),
 ])
 def test_usage_errors_are_one_line_and_one_json_line(args, message):
-    one_error(mapcli(*args), message)
-    as_json = mapcli(args[0], "--json", *args[1:])
+    one_error(run_mapcli(*args), message)
+    as_json = run_mapcli(args[0], "--json", *args[1:])
     assert one_error(as_json).startswith(message.split(";")[0])
     records = [json.loads(line) for line in as_json.stdout.splitlines()]
     assert len(records) == 1 and set(records[0]) == {"error"}
@@ -93,9 +93,9 @@ def test_usage_errors_are_one_line_and_one_json_line(args, message):
 
 
 def test_help_still_works_and_bare_mapcli_shows_it():
-    helped = mapcli("assess", "--help")
+    helped = run_mapcli("assess", "--help")
     assert helped.returncode == 0 and helped.stdout.startswith("Usage: mapcli assess")
-    bare = mapcli()
+    bare = run_mapcli()
     assert bare.returncode == 2 and "Commands:" in bare.stderr
 
 
@@ -117,43 +117,43 @@ def warnings_of(result) -> list[str]:
 
 
 def test_assess_warns_on_stderr_never_in_the_table_and_q_silences(toy_model, noted_log):
-    table = mapcli("assess", "-m", toy_model, noted_log)
+    table = run_mapcli("assess", "-m", toy_model, noted_log)
     assert table.returncode in (0, 1), table.stderr
     assert "arning" not in table.stdout and SUMMARY_NOTE not in table.stdout
     assert warnings_of(table) == [f"{STEM}{noted_log}: {SUMMARY_NOTE}"]
-    as_json = mapcli("assess", "-m", toy_model, "--json", noted_log)
+    as_json = run_mapcli("assess", "-m", toy_model, "--json", noted_log)
     assert json.loads(as_json.stdout)["warnings"] == [SUMMARY_NOTE]
     assert warnings_of(as_json) == [f"{STEM}{noted_log}: {SUMMARY_NOTE}"]
     for args in (("-q", "assess"), ("assess", "-q")):
-        quiet = mapcli(*args, "-m", toy_model, noted_log)
+        quiet = run_mapcli(*args, "-m", toy_model, noted_log)
         assert quiet.stderr == "" and quiet.stdout == table.stdout.replace(
             re.search(r" \d+\.\d\d\n", table.stdout).group(0),  # the timing may differ
             re.search(r" \d+\.\d\d\n", quiet.stdout).group(0))
 
 
 def test_info_and_ingest_warn_on_stderr(tmp_path, noted_log):
-    info = mapcli("info", noted_log)
+    info = run_mapcli("info", noted_log)
     assert info.returncode == 0 and SUMMARY_NOTE not in info.stdout
     assert warnings_of(info) == [f"{STEM}{noted_log}: {SUMMARY_NOTE}"]
-    assert mapcli("info", "-q", noted_log).stderr == ""
-    ingest = mapcli("ingest", noted_log, "-o", tmp_path / "run.npz")
+    assert run_mapcli("info", "-q", noted_log).stderr == ""
+    ingest = run_mapcli("ingest", noted_log, "-o", tmp_path / "run.npz")
     assert warnings_of(ingest) == [f"{STEM}{noted_log}: {SUMMARY_NOTE}"]
-    quiet = mapcli("ingest", "-q", noted_log, "-o", tmp_path / "run.npz")
+    quiet = run_mapcli("ingest", "-q", noted_log, "-o", tmp_path / "run.npz")
     assert quiet.returncode == 0 and quiet.stderr == "" and quiet.stdout == ""
 
 
 def test_fit_demo_and_train_with_q_print_only_their_result_line(tmp_path, noted_log,
                                                                  toy_dataset):
     model = tmp_path / "m"
-    loud = mapcli("fit-demo", noted_log, "-m", model, "--samples", 40, "-j", 1)
+    loud = run_mapcli("fit-demo", noted_log, "-m", model, "--samples", 40, "-j", 1)
     assert loud.returncode == 0, loud.stderr
     assert warnings_of(loud) == [f"{STEM}{noted_log}: {SUMMARY_NOTE}"]
     assert "theta0" in loud.stdout and "arning" not in loud.stdout
-    quiet = mapcli("fit-demo", "-q", noted_log, "-m", model, "--samples", 40, "-j", 1)
+    quiet = run_mapcli("fit-demo", "-q", noted_log, "-m", model, "--samples", 40, "-j", 1)
     assert quiet.returncode == 0 and quiet.stderr == ""
     assert re.fullmatch(rf"Fitted demo default from {re.escape(str(noted_log))} into "
                         rf"{re.escape(str(model))} \(40 steps, \d+\.\d\d s\)\n", quiet.stdout)
-    train = mapcli("train", "-q", toy_dataset / "labels.csv", "-m", model, "-j", 1)
+    train = run_mapcli("train", "-q", toy_dataset / "labels.csv", "-m", model, "-j", 1)
     assert train.returncode == 0 and train.stderr == ""
     line = re.fullmatch(r"Trained on 4 successes and 4 failures against demo default, "
                         r"features \w+: leave-one-out accuracy (\d+\.\d)%\n", train.stdout)
@@ -172,14 +172,14 @@ def test_recover_is_advised_only_where_it_works(tmp_path, toy_model, toy_dataset
     hopeless.write_bytes(data[:40])
     half.write_bytes(data[: len(data) // 2])
     for recover in ((), ("--recover",)):
-        refused = one_error(mapcli("assess", "-m", toy_model, *recover, hopeless))
+        refused = one_error(run_mapcli("assess", "-m", toy_model, *recover, hopeless))
         assert refused == (f"{hopeless}: damaged log: truncated at byte 40 of 40 (ends inside "
                            "a HEADER record); no message is readable, so there is nothing to "
                            "recover; copy the log again or record the step again")
-    advised = one_error(mapcli("assess", "-m", toy_model, half))
+    advised = one_error(run_mapcli("assess", "-m", toy_model, half))
     assert advised.startswith(f"{half}: damaged log: truncated at byte ")
     assert advised.endswith("messages are readable; pass --recover to use them")
-    recovered = mapcli("assess", "-m", toy_model, "--json", "--recover", half)
+    recovered = run_mapcli("assess", "-m", toy_model, "--json", "--recover", half)
     assert recovered.returncode in (0, 1), recovered.stderr
     assert json.loads(recovered.stdout)["verdict"] in ("pass", "fail")
 
@@ -187,7 +187,7 @@ def test_recover_is_advised_only_where_it_works(tmp_path, toy_model, toy_dataset
 def test_messages_show_no_bytes_repr_or_exception_class(tmp_path, toy_model):
     notes = tmp_path / "notes.mcap"
     notes.write_text("# mapcli station notes\n")
-    text = one_error(mapcli("assess", "-m", toy_model, notes))
+    text = one_error(run_mapcli("assess", "-m", toy_model, notes))
     assert text == (f'{notes}: not an MCAP file (starts with "# mapcli"); pass an .mcap file or '
                     "a rosbag2 directory with MCAP storage")
     assert "b'" not in text and "Error:" not in text
@@ -200,8 +200,8 @@ def test_train_refuses_one_run_per_class_and_keeps_the_model(tmp_path, toy_model
     model = tmp_path / "m"
     shutil.copytree(toy_model, model)
     before = {p: p.read_bytes() for p in model.rglob("*") if p.is_file()}
-    result = mapcli("train", "-m", model, "--success", toy_dataset / "rep_01.mcap",
-                    "--failure", toy_dataset / "rep_05.mcap")
+    result = run_mapcli("train", "-m", model, "--success", toy_dataset / "rep_01.mcap",
+                        "--failure", toy_dataset / "rep_05.mcap")
     one_error(result, "1 success and 1 failure runs are too few: training needs at least 2 "
                       "runs of each class (leave-one-out must still see both classes); label "
                       "more runs of the smaller class")
@@ -211,7 +211,7 @@ def test_train_refuses_one_run_per_class_and_keeps_the_model(tmp_path, toy_model
 
 def test_train_without_a_model_says_to_fit_the_demo_first(tmp_path, toy_dataset):
     model = tmp_path / "none"
-    one_error(mapcli("train", toy_dataset / "labels.csv", "-m", model),
+    one_error(run_mapcli("train", toy_dataset / "labels.csv", "-m", model),
               f"{model}: no model directory; run `mapcli fit-demo DEMO.mcap -m {model}` first")
     assert not model.exists()
 
@@ -220,8 +220,8 @@ def test_train_without_a_model_says_to_fit_the_demo_first(tmp_path, toy_dataset)
 
 
 def test_the_assess_table_has_a_time_column_and_fixed_decimals(toy_model, toy_dataset):
-    result = mapcli("assess", "-m", toy_model, toy_dataset / "rep_01.mcap",
-                    toy_dataset / "rep_05.mcap")
+    result = run_mapcli("assess", "-m", toy_model, toy_dataset / "rep_01.mcap",
+                        toy_dataset / "rep_05.mcap")
     header, _, *rows = result.stdout.splitlines()
     assert [cell.strip() for cell in header.split("┃")] == [
         "log", "verdict", "p(success)", "fx", "fy", "fz", "tx", "ty", "tz", "time s"]
@@ -236,7 +236,7 @@ def test_the_assess_table_has_a_time_column_and_fixed_decimals(toy_model, toy_da
 
 
 def test_info_on_one_log_says_file(toy_dataset):
-    result = mapcli("info", toy_dataset / "demo.mcap")
+    result = run_mapcli("info", toy_dataset / "demo.mcap")
     assert result.stdout.startswith(f"File:      {toy_dataset / 'demo.mcap'}\n")
     assert "Files:" not in result.stdout
 
@@ -247,13 +247,13 @@ def test_info_on_one_log_says_file(toy_dataset):
     ("info", "Usage: mapcli info [OPTIONS] TARGET"),
 ])
 def test_help_placeholders_are_readable(command, usage):
-    text = mapcli(command, "--help").stdout
+    text = run_mapcli(command, "--help").stdout
     assert text.startswith(usage + "\n")
     assert not re.search(r"\{[A-Z_]+\}|<[a-z]+(\[\w+\])?>|list\[", text), text
 
 
 def test_mapcli_help_does_not_cut_command_summaries():
-    text = mapcli("--help", env=None).stdout
+    text = run_mapcli("--help", env=None).stdout
     commands = " ".join(text.split("Commands:")[1].split())
     assert "..." not in commands
     assert "evaluate Measure accuracy per dataset, protocol and feature kind, beside the " \

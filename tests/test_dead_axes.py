@@ -9,14 +9,14 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import joblib
 import numpy as np
 import pytest
-from conftest import snap_fit_arrays
-from writers import write_ros2_log
+from helpers.cli import run_mapcli
+from helpers.toy import snap_fit_arrays
+from helpers.writers import write_ros2_log
 
 LIVE = ["fx", "fy", "fz"]
 AXES_LINE = "fx fy fz (tx ty tz constant in the demo, not modelled)"
@@ -68,11 +68,6 @@ def test_a_fit_of_the_live_axes_keeps_their_gps_bit_identical() -> None:
 # --- through the CLI ------------------------------------------------------------
 
 
-def mapcli(*args: object, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "mapcli", *map(str, args)],
-                          capture_output=True, text=True, cwd=cwd, timeout=300)
-
-
 def one_error_line(result: subprocess.CompletedProcess[str]) -> str:
     assert result.returncode == 2, (result.returncode, result.stdout, result.stderr)
     assert "Traceback" not in result.stderr
@@ -121,13 +116,13 @@ def logs(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def model(logs: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("m3") / "model"
-    fit = mapcli("fit-demo", logs / "demo.mcap", "-m", out, "--samples", SAMPLES, "--jobs", 1)
+    fit = run_mapcli("fit-demo", logs / "demo.mcap", "-m", out, "--samples", SAMPLES, "--jobs", 1)
     assert fit.returncode == 0, fit.stderr
     assert f"axes: {AXES_LINE}" in fit.stdout
     rows = [line.split()[0] for line in fit.stdout.splitlines()[2:]
             if line.split() and line.split()[0] in ("fx", "fy", "fz", "tx", "ty", "tz")]
     assert rows == LIVE  # the GP table lists the modelled axes only
-    trained = mapcli("train", logs / "labels.csv", "-m", out, "--jobs", 1)
+    trained = run_mapcli("train", logs / "labels.csv", "-m", out, "--jobs", 1)
     assert trained.returncode == 0, trained.stderr
     assert "leave-one-out accuracy" in trained.stdout
     return out
@@ -145,25 +140,25 @@ def test_fit_demo_records_the_live_axes(model: Path) -> None:
 
 
 def test_info_names_the_modelled_axes(model: Path) -> None:
-    info = mapcli("info", model)
+    info = run_mapcli("info", model)
     assert info.returncode == 0, info.stderr
     assert f"axes         {AXES_LINE}" in info.stdout
 
 
 def test_assess_gives_verdicts_on_the_live_axes(model: Path, logs: Path) -> None:
-    ok = mapcli("assess", "-m", model, "--json", logs / "new_ok.mcap")
+    ok = run_mapcli("assess", "-m", model, "--json", logs / "new_ok.mcap")
     assert ok.returncode == 0, ok.stderr
     record = json.loads(ok.stdout)
     assert record["verdict"] == "pass" and record["p_success"] >= 0.5
     assert list(record["features"]) == LIVE
     assert record["warnings"] == []
-    bad = mapcli("assess", "-m", model, "--json", logs / "new_bad.mcap")
+    bad = run_mapcli("assess", "-m", model, "--json", logs / "new_bad.mcap")
     assert bad.returncode == 1, bad.stderr
     assert json.loads(bad.stdout)["verdict"] == "fail"
 
 
 def test_the_table_shows_only_the_live_axes(model: Path, logs: Path) -> None:
-    result = mapcli("assess", "-m", model, logs / "new_ok.mcap")
+    result = run_mapcli("assess", "-m", model, logs / "new_ok.mcap")
     assert result.returncode == 0, result.stderr
     header = next(line for line in result.stdout.splitlines() if "verdict" in line)
     cells = [c for c in header.replace("┃", " ").replace("│", " ").split()]
@@ -172,10 +167,10 @@ def test_the_table_shows_only_the_live_axes(model: Path, logs: Path) -> None:
 
 def test_a_run_whose_live_axis_is_dead_is_a_sensor_fault(model: Path, logs: Path) -> None:
     log = logs / "fz_dead.mcap"
-    line = one_error_line(mapcli("assess", "-m", model, log))
+    line = one_error_line(run_mapcli("assess", "-m", model, log))
     assert line == (f"Error: {log}: wrench axis fz is constant (0.0) in this run but "
                     "carried signal in the demo: check the force/torque sensor")
-    batch = mapcli("assess", "-m", model, "--json", logs / "new_ok.mcap", log)
+    batch = run_mapcli("assess", "-m", model, "--json", logs / "new_ok.mcap", log)
     assert batch.returncode == 2
     records = [json.loads(x) for x in batch.stdout.splitlines()]
     assert records[0]["verdict"] == "pass" and set(records[1]) == {"log", "error"}
@@ -189,14 +184,14 @@ def test_train_refuses_a_sensor_fault_and_leaves_the_model(model: Path, logs: Pa
     labels = tmp_path / "labels.csv"
     labels.write_text((logs / "labels.csv").read_text().replace("rep_", f"{logs}/rep_")
                       + f"{logs}/fz_dead.mcap,success\n")
-    line = one_error_line(mapcli("train", labels, "-m", copy, "--jobs", 1))
+    line = one_error_line(run_mapcli("train", labels, "-m", copy, "--jobs", 1))
     assert "fz_dead.mcap: wrench axis fz is constant (0.0) in this run" in line
     assert tree(copy) == before
 
 
 def test_a_run_with_signal_on_an_unmodelled_axis_is_assessed_with_a_note(
         model: Path, logs: Path) -> None:
-    result = mapcli("assess", "-m", model, "--json", logs / "six_axis.mcap")
+    result = run_mapcli("assess", "-m", model, "--json", logs / "six_axis.mcap")
     assert result.returncode == 0, result.stderr
     record = json.loads(result.stdout)
     assert record["verdict"] == "pass" and list(record["features"]) == LIVE
@@ -206,8 +201,8 @@ def test_a_run_with_signal_on_an_unmodelled_axis_is_assessed_with_a_note(
 
 def test_a_demo_with_no_live_axis_is_refused(logs: Path, tmp_path: Path) -> None:
     out = tmp_path / "model"
-    line = one_error_line(mapcli("fit-demo", logs / "all_dead.mcap", "-m", out,
-                                 "--samples", SAMPLES))
+    line = one_error_line(run_mapcli("fit-demo", logs / "all_dead.mcap", "-m", out,
+                                     "--samples", SAMPLES))
     assert line.startswith(f"Error: {logs / 'all_dead.mcap'}: every wrench axis is constant")
     assert "fx 0.0" in line and "tz 0.0" in line
     assert not out.exists()
@@ -217,30 +212,30 @@ def test_one_classifier_needs_the_same_axes_for_every_demo(model: Path, logs: Pa
                                                            tmp_path: Path) -> None:
     copy = tmp_path / "model"
     shutil.copytree(model, copy)
-    six = mapcli("fit-demo", logs / "six_axis.mcap", "-m", copy, "--name", "six",
-                 "--samples", SAMPLES, "--jobs", 1)
+    six = run_mapcli("fit-demo", logs / "six_axis.mcap", "-m", copy, "--name", "six",
+                     "--samples", SAMPLES, "--jobs", 1)
     assert six.returncode == 0, six.stderr
     assert "axes:" not in six.stdout  # nothing to say about a six-axis demo
-    info = mapcli("info", copy)
+    info = run_mapcli("info", copy)
     assert "axes         fx fy fz tx ty tz\n" in info.stdout
     before = tree(copy)
     labels = tmp_path / "labels.csv"
     labels.write_text("log,label,demo\n"
                       f"{logs}/rep_01.mcap,success,default\n"
                       f"{logs}/rep_02.mcap,failure,six\n")
-    line = one_error_line(mapcli("train", labels, "-m", copy, "--jobs", 1))
+    line = one_error_line(run_mapcli("train", labels, "-m", copy, "--jobs", 1))
     assert "demo 'six' models wrench axes fx fy fz tx ty tz but demo 'default' models " \
            "fx fy fz" in line
     assert tree(copy) == before
     # The 3-axis classifier is not applied to the six-axis demo either.
-    line = one_error_line(mapcli("assess", "-m", copy, "--demo", "six", logs / "new_ok.mcap"))
+    line = one_error_line(run_mapcli("assess", "-m", copy, "--demo", "six", logs / "new_ok.mcap"))
     assert "trained on wrench axes fx fy fz but demo 'six' models fx fy fz tx ty tz" in line
 
 
 def test_a_six_axis_model_records_no_axes_and_says_all_six(toy_model: Path) -> None:
     manifest = json.loads((toy_model / "manifest.json").read_text())
     assert "axes" not in manifest["demos"]["default"]
-    info = mapcli("info", toy_model)
+    info = run_mapcli("info", toy_model)
     assert "axes         fx fy fz tx ty tz\n" in info.stdout
 
 
@@ -252,14 +247,15 @@ def test_report_pictures_of_a_three_axis_model(model: Path, logs: Path, tmp_path
     from mapcli.station import load_assessor
 
     pictures = tmp_path / "pictures"
-    result = mapcli("assess", "-m", model, "--report", pictures, logs / "new_ok.mcap",
-                    logs / "fz_dead.mcap")
+    result = run_mapcli("assess", "-m", model, "--report", pictures, logs / "new_ok.mcap",
+                        logs / "fz_dead.mcap")
     assert result.returncode == 2, result.stderr  # the fz-dead log: an ERROR picture
     assert_station_picture(pictures / "new_ok.png")
     assert_station_picture(pictures / "fz_dead.png")
     copy = tmp_path / "model"
     shutil.copytree(model, copy)
-    trained = mapcli("train", logs / "labels.csv", "-m", copy, "--jobs", 1, "--report", pictures)
+    trained = run_mapcli("train", logs / "labels.csv", "-m", copy, "--jobs", 1,
+                         "--report", pictures)
     assert trained.returncode == 0, trained.stderr
     assert_station_picture(pictures / "train.png")
     # What the assessment picture draws: the three modelled axes, the run's among them.

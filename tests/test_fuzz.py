@@ -16,7 +16,6 @@ from __future__ import annotations
 import contextlib
 import math
 import re
-import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,10 +23,17 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import snap_fit_arrays
+from helpers.surgery import chunk_crcs, record_spans
+from helpers.toy import snap_fit_arrays
+from helpers.writers import (
+    write_json_log,
+    write_plain_ros2,
+    write_ros1_log,
+    write_ros2_log,
+    write_rosbags_log,
+)
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from writers import write_json_log, write_ros1_log, write_ros2_log, write_rosbags_log
 
 from mapcli.errors import MapcliError, TruncatedLogError
 from mapcli.logs import inspect_log, read_log
@@ -40,18 +46,6 @@ SAMPLE_LOG = Path(__file__).parent.parent / "sample_logs/square_snap_fit/dataset
 # list applies to any log.
 
 Op = tuple[Any, ...]
-
-
-def top_records(data: bytes) -> list[tuple[int, int]]:
-    """(start, end) of each whole top-level record after the magic."""
-    out, pos = [], 8
-    while pos + 9 <= len(data):
-        end = pos + 9 + struct.unpack_from("<Q", data, pos + 1)[0]
-        if end > len(data):
-            break
-        out.append((pos, end))
-        pos = end
-    return out
 
 
 def mutate(data: bytes, ops: Sequence[Op], donor: bytes) -> bytes:
@@ -79,7 +73,7 @@ def mutate(data: bytes, ops: Sequence[Op], donor: bytes) -> bytes:
             j = at(op[4])
             out[j:j] = source[i:i + op[3]]
         elif kind in ("drop", "dup", "swap"):  # (kind, record, other record)
-            records = top_records(bytes(out))
+            records = record_spans(bytes(out))
             if len(records) < 2:
                 continue
             a, b = records[at(op[1], len(records))]
@@ -144,25 +138,8 @@ class Base:
         return f"Base({self.name!r}, {len(self.data)} bytes)"
 
 
-def chunk_crcs(path: Path) -> bool:
-    from mcap.reader import make_reader
-
-    with open(path, "rb") as f:
-        summary = make_reader(f).get_summary()
-    if summary is None or not summary.chunk_indexes:
-        return False
-    data = path.read_bytes()
-    for index in summary.chunk_indexes:  # uncompressed_crc sits 8+8+8 bytes into the body
-        crc = struct.unpack_from("<I", data, index.chunk_start_offset + 9 + 24)[0]
-        if crc == 0:
-            return False
-    return True
-
-
 def write_bases(folder: Path) -> list[Base]:
     """ROS 2 (zstd, chunk CRCs), ROS 2 uncompressed without CRCs, ROS 1, JSON, rosbags, sample."""
-    from test_reliability import write_plain_ros2
-
     folder.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(2024)
     paths = {
@@ -323,7 +300,7 @@ def test_campaign_finds_are_damage_not_silent_loss(bases: list[Base], assessor: 
 
 def without_message_indexes(data: bytes) -> bytes:
     """The log with its (optional) message index records cut out."""
-    records = top_records(data)
+    records = record_spans(data)
     kept = [data[a:b] for a, b in records if data[a] != 0x07]
     return data[:8] + b"".join(kept) + data[records[-1][1]:]
 
@@ -339,7 +316,7 @@ def test_without_message_indexes_a_lost_chunk_still_shows(bases: list[Base],
     path.write_bytes(plain)
     streams = read_log(path)  # no message indexes, offsets off: read whole by scanning
     np.testing.assert_array_equal(streams.wrench.values, base.wrench)
-    records = top_records(plain)
+    records = record_spans(plain)
     chunks = [i for i, (a, _) in enumerate(records) if plain[a] == 0x06]
     n = len(records)
     dropped_and_repeated = mutate(plain, [("drop", (chunks[2] + 0.5) / n, 0.0),
@@ -359,7 +336,7 @@ def test_without_message_indexes_a_lost_chunk_still_shows(bases: list[Base],
 
 def test_a_repeated_chunk_alone_is_ignored_and_noted(bases: list[Base], tmp_path: Path) -> None:
     base = next(b for b in bases if b.name == "ros1")
-    records = top_records(base.data)
+    records = record_spans(base.data)
     chunk = next(i for i, (a, _) in enumerate(records) if base.data[a] == 0x06)
     path = tmp_path / "repeated.mcap"
     path.write_bytes(mutate(base.data, [("dup", (chunk + 0.5) / len(records), 0.0)], b""))

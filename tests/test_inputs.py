@@ -10,17 +10,16 @@ samples (and ``--recover``). Every behaviour is checked through the real CLI
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from conftest import snap_fit_arrays
-from writers import (
+from helpers.cli import run_mapcli
+from helpers.toy import snap_fit_arrays
+from helpers.writers import (
     POSE_TOPIC,
     SILENT_SCHEMAS,
     T0_NS,
@@ -37,16 +36,10 @@ from writers import (
 from mapcli.runs import GAP_FLOOR_S, GAP_PERIODS, MAX_GAP_FRACTION, MIN_SAMPLES, Run, load_run
 
 
-def mapcli(*args: Any, cwd: Path) -> subprocess.CompletedProcess[str]:
-    env = {k: v for k, v in os.environ.items() if k not in ("MAPCLI_MODEL_DIR", "MAPCLI_DEBUG")}
-    return subprocess.run([sys.executable, "-m", "mapcli", *map(str, args)], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=300)
-
-
 def ingested(log: Path, tmp_path: Path, *flags: Any) -> tuple[Run, list[str]]:
     """Ingests ``log`` through the CLI; returns the run and the warning lines."""
     out = tmp_path / f"{log.name}.npz"
-    result = mapcli("ingest", log, "-o", out, *flags, cwd=tmp_path)
+    result = run_mapcli("ingest", log, "-o", out, *flags, cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert "Traceback" not in result.stderr
     return load_run(out), warning_lines(result.stderr)
@@ -127,19 +120,19 @@ def test_topic_flags_and_info_on_silent_json(tmp_path: Path, demo: Arrays,
     log = write_silent_json_log(tmp_path / "two.mcap", **demo.kwargs(), schema=schema,
                                 extra_channels=[second, joints])
     # Two wrench-shaped channels: ambiguous until a flag picks one.
-    refused(mapcli("ingest", log, "-o", tmp_path / "x.npz", cwd=tmp_path), log,
+    refused(run_mapcli("ingest", log, "-o", tmp_path / "x.npz", cwd=tmp_path), log,
             "2 wrench streams found", "/ft_spare", "pass --wrench-topic")
     run, _ = ingested(log, tmp_path, "--wrench-topic", WRENCH_TOPIC)
     assert_same_run(run, reference)
     spare, _ = ingested(log, tmp_path, "--wrench-topic", "/ft_spare")
     np.testing.assert_allclose(spare.wrench, 2 * reference.wrench, rtol=1e-12, atol=1e-12)
     # A flag naming a silent channel that holds no wrench says how it was judged.
-    refused(mapcli("ingest", log, "-o", tmp_path / "x.npz", "--wrench-topic", "/joint_states",
-                   cwd=tmp_path), log, "--wrench-topic /joint_states",
+    refused(run_mapcli("ingest", log, "-o", tmp_path / "x.npz", "--wrench-topic", "/joint_states",
+                       cwd=tmp_path), log, "--wrench-topic /joint_states",
             "carries no wrench (force/torque)", "judged by its first 5 messages")
     assert not (tmp_path / "x.npz").exists()
 
-    info = mapcli("info", log, "--wrench-topic", WRENCH_TOPIC, cwd=tmp_path)
+    info = run_mapcli("info", log, "--wrench-topic", WRENCH_TOPIC, cwd=tmp_path)
     assert info.returncode == 0, info.stderr
     kinds = {line.split()[0]: line.split()[-1] for line in info.stdout.splitlines()
              if line.startswith("/")}
@@ -155,8 +148,8 @@ def test_silent_json_is_judged_by_more_than_its_first_message(tmp_path: Path,
                                                          strict=True)]
     log = write_silent_json_log(tmp_path / "status.mcap", **demo.kwargs(), wrench_topic="/old",
                                 extra_channels=[silent_json_channel("/ft", messages, "none")])
-    refused(mapcli("ingest", log, "-o", tmp_path / "x.npz", "--wrench-topic", "/ft",
-                   cwd=tmp_path), log, "message 1 on /ft lacks the wrench fields")
+    refused(run_mapcli("ingest", log, "-o", tmp_path / "x.npz", "--wrench-topic", "/ft",
+                       cwd=tmp_path), log, "message 1 on /ft lacks the wrench fields")
 
 
 # --------------------------------------------------------------------------- part 5: gaps
@@ -214,7 +207,7 @@ def test_short_hiccups_stay_quiet(tmp_path: Path) -> None:
 def test_a_gap_of_most_of_the_run_is_refused(tmp_path: Path) -> None:
     log = write_rosbags_log(tmp_path / "hole", **cut(three_seconds(), "pose", 0.5, 2.5))
     out = tmp_path / "out.npz"
-    refused(mapcli("ingest", log, "-o", out, cwd=tmp_path), log,
+    refused(run_mapcli("ingest", log, "-o", out, cwd=tmp_path), log,
             f"pose stream {POSE_TOPIC} has a 2.000 s gap at 0.500-2.500 s of the 3.000 s run",
             "more than 50% of the run would be made up", "record the run again")
     assert not out.exists()
@@ -238,7 +231,7 @@ def test_fewer_samples_than_steps_is_a_warning(tmp_path: Path) -> None:
 def test_fewer_samples_than_the_floor_is_refused(tmp_path: Path) -> None:
     arrays = make_arrays(n_wrench=9, n_pose=30, duration_s=0.03)
     log = write_rosbags_log(tmp_path / "tiny", **arrays.kwargs())
-    refused(mapcli("ingest", log, "-o", tmp_path / "x.npz", "--samples", 10, cwd=tmp_path), log,
+    refused(run_mapcli("ingest", log, "-o", tmp_path / "x.npz", "--samples", 10, cwd=tmp_path), log,
             "only 9 wrench and 30 pose messages overlap in time (need at least 10 of each)")
 
 
@@ -255,7 +248,7 @@ def test_non_finite_samples_are_refused_unless_recovering(tmp_path: Path) -> Non
     arrays = three_seconds()
     rows = [100, 500, 501, 502, 900]
     log = write_rosbags_log(tmp_path / "nan", **with_nan(arrays, rows))
-    refused(mapcli("ingest", log, "-o", tmp_path / "x.npz", cwd=tmp_path), log,
+    refused(run_mapcli("ingest", log, "-o", tmp_path / "x.npz", cwd=tmp_path), log,
             f"5 of 1501 messages on wrench topic {WRENCH_TOPIC} hold non-finite values",
             "the first is message 101", "--recover drops isolated ones")
     run, warnings = ingested(log, tmp_path, "--recover")
@@ -277,7 +270,7 @@ def test_non_finite_samples_are_refused_unless_recovering(tmp_path: Path) -> Non
 def test_recover_still_refuses_many_non_finite_samples(tmp_path: Path, rows: list[int],
                                                        why: str) -> None:
     log = write_rosbags_log(tmp_path / "nan", **with_nan(three_seconds(), rows))
-    refused(mapcli("ingest", log, "-o", tmp_path / "x.npz", "--recover", cwd=tmp_path), log,
+    refused(run_mapcli("ingest", log, "-o", tmp_path / "x.npz", "--recover", cwd=tmp_path), log,
             why, "--recover drops at most 3 in a row and 5% of a stream")
 
 
@@ -292,18 +285,18 @@ def test_warnings_reach_assess_json_and_fit_demo(tmp_path: Path, toy_model: Path
     nan = write_rosbags_log(tmp_path / "nan", **with_nan(arrays, [40, 41]))
     gap = f"pose stream {POSE_TOPIC} has a 0.400 s gap at 0.800-1.200 s"
 
-    result = mapcli("assess", "-m", model, "--json", "--recover", hole, nan, cwd=tmp_path)
+    result = run_mapcli("assess", "-m", model, "--json", "--recover", hole, nan, cwd=tmp_path)
     assert result.returncode in (0, 1), result.stderr
     records = [json.loads(line) for line in result.stdout.splitlines()]
     assert [r["log"] for r in records] == [str(hole), str(nan)]
     assert any(gap in w for w in records[0]["warnings"]), records[0]["warnings"]
     assert any(f"dropped 2 non-finite wrench samples of 500 on {WRENCH_TOPIC}" in w
                for w in records[1]["warnings"]), records[1]["warnings"]
-    plain = mapcli("assess", "-m", model, "--json", nan, cwd=tmp_path)
+    plain = run_mapcli("assess", "-m", model, "--json", nan, cwd=tmp_path)
     assert plain.returncode == 2
     assert "hold non-finite values" in json.loads(plain.stdout)["error"]
 
-    fitted = mapcli("fit-demo", hole, "-m", tmp_path / "new_model", "--samples", 40,
-                    cwd=tmp_path)
+    fitted = run_mapcli("fit-demo", hole, "-m", tmp_path / "new_model", "--samples", 40,
+                        cwd=tmp_path)
     assert fitted.returncode == 0, fitted.stderr
     assert any(gap in line for line in warning_lines(fitted.stderr)), fitted.stderr

@@ -9,9 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap.reader import make_reader
-from mcap.records import Schema
-from writers import (
+from helpers.surgery import chunk_indexes
+from helpers.writers import (
     GOAL_TOPIC,
     POSE_TOPIC,
     T0_NS,
@@ -30,6 +29,7 @@ from writers import (
     write_ros2_log,
     write_rosbags_log,
 )
+from mcap.records import Schema
 
 from mapcli.errors import LogError, MapcliError, StreamError, TruncatedLogError, UsageError
 from mapcli.logs import (
@@ -564,8 +564,7 @@ def test_truncated_summary_keeps_all_data(tmp_path: Path, demo: Arrays) -> None:
 
 def test_corrupt_chunk_behind_a_sound_summary(tmp_path: Path, demo: Arrays) -> None:
     path = write_ros2_log(tmp_path / "run.mcap", **demo.kwargs())
-    with open(path, "rb") as f:
-        chunks = make_reader(f).get_summary().chunk_indexes  # type: ignore[union-attr]
+    chunks = chunk_indexes(path)
     assert len(chunks) > 3
     data = bytearray(path.read_bytes())
     third = chunks[2]
@@ -585,8 +584,7 @@ def test_a_chunk_claiming_a_huge_size_is_damage(tmp_path: Path, demo: Arrays,
     # A flipped bit in a chunk's uncompressed_size field must not make the decompressor
     # try to allocate it; with and without a usable summary (the indexed and scan paths).
     path = write_ros2_log(tmp_path / "run.mcap", **demo.kwargs())
-    with open(path, "rb") as f:
-        chunks = make_reader(f).get_summary().chunk_indexes  # type: ignore[union-attr]
+    chunks = chunk_indexes(path)
     data = bytearray(path.read_bytes())
     size_field = chunks[1].chunk_start_offset + 1 + 8 + 16  # opcode, length, start/end time
     struct.pack_into("<Q", data, size_field, 1 << 44)
@@ -603,8 +601,7 @@ def test_a_huge_length_inside_a_record_is_not_allocated(tmp_path: Path, demo: Ar
     # A corrupt records-length field inside a chunk, read by scanning (no footer): the
     # read is clamped to the file, so it is plain damage, not a MemoryError.
     path = write_ros2_log(tmp_path / "run.mcap", **demo.kwargs())
-    with open(path, "rb") as f:
-        chunks = make_reader(f).get_summary().chunk_indexes  # type: ignore[union-attr]
+    chunks = chunk_indexes(path)
     data = bytearray(path.read_bytes())
     start = chunks[1].chunk_start_offset
     name_length = struct.unpack_from("<I", data, start + 9 + 28)[0]  # the compression name

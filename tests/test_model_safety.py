@@ -16,13 +16,13 @@ import pathlib
 import pickle
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
 import joblib
 import numpy as np
 import pytest
+from helpers.cli import run_mapcli
 from joblib.numpy_pickle import NumpyArrayWrapper, NumpyUnpickler
 
 from mapcli.errors import UnsafeModelFile
@@ -32,11 +32,6 @@ from mapcli.safe_joblib import ALLOWED_GLOBALS
 CLASSIFIER = "classifier.joblib"
 DEFAULT_GPS = "demos/default/wrench_model.joblib"
 SECOND_GPS = "demos/second/wrench_model.joblib"
-
-
-def mapcli(*args: Any, cwd: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "mapcli", *map(str, args)], cwd=cwd,
-                          capture_output=True, text=True, timeout=300)
 
 
 @pytest.fixture(scope="module")
@@ -146,7 +141,7 @@ def test_a_crafted_file_is_refused_and_nothing_runs(model: Path, toy_dataset: Pa
     before = snapshot(model)
     args = [a.format(log=toy_dataset / "rep_01.mcap", labels=toy_dataset / "labels.csv")
             for a in command]
-    result = mapcli(*args, "-m", model, cwd=tmp_path)
+    result = run_mapcli(*args, "-m", model, cwd=tmp_path)
     assert_refused(result, model / rel)
     assert not marker.exists()
     assert snapshot(model) == before  # a refused train writes nothing
@@ -156,7 +151,7 @@ def test_info_on_a_crafted_model_runs_nothing(model: Path, tmp_path: Path) -> No
     marker = tmp_path / "ran"
     for rel in (CLASSIFIER, DEFAULT_GPS, SECOND_GPS):
         plant(model, rel, crafted(model, rel, _System(marker)))
-    result = mapcli("info", model, cwd=tmp_path)
+    result = run_mapcli("info", model, cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert "second" in result.stdout
     assert not marker.exists()
@@ -172,7 +167,7 @@ def test_an_object_array_is_refused_before_its_nested_pickle_is_read(
     buffer = io.BytesIO()
     joblib.dump(payload, buffer)
     plant(model, CLASSIFIER, buffer.getvalue())
-    result = mapcli("assess", "-m", model, toy_dataset / "rep_01.mcap", cwd=tmp_path)
+    result = run_mapcli("assess", "-m", model, toy_dataset / "rep_01.mcap", cwd=tmp_path)
     assert_refused(result, model / CLASSIFIER)
     assert "dtype('O')" in result.stderr
     assert not marker.exists()
@@ -189,7 +184,7 @@ def test_a_legit_model_assesses_through_the_cli(model: Path, toy_dataset: Path,
     from mapcli.labels import read_labels
 
     rows = read_labels(toy_dataset / "labels.csv")
-    result = mapcli("assess", "-m", model, "--json", *[r.path for r in rows], cwd=tmp_path)
+    result = run_mapcli("assess", "-m", model, "--json", *[r.path for r in rows], cwd=tmp_path)
     assert result.returncode == 1, result.stderr  # the toy failures fail
     verdicts = [json.loads(line)["verdict"] for line in result.stdout.splitlines()]
     assert verdicts == ["pass" if r.label == "success" else "fail" for r in rows]

@@ -14,7 +14,6 @@ truncation offsets, peak memory of a long log) sit at the end.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import struct
 import subprocess
@@ -27,9 +26,10 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import snap_fit_arrays
-from writers import (
-    GOAL_TOPIC,
+from helpers.cli import assert_trouble, run_mapcli, tree
+from helpers.surgery import data_end_offset, flip, top_records
+from helpers.toy import snap_fit_arrays
+from helpers.writers import (
     POSE_TOPIC,
     WRENCH_TOPIC,
     RawChannel,
@@ -39,6 +39,7 @@ from writers import (
     msg_definition,
     ros_message,
     write_channels_log,
+    write_plain_ros2,
     write_ros2_log,
 )
 
@@ -49,95 +50,9 @@ from mapcli.model_store import sha256_bytes
 WORKERS = 3  # subprocesses at once on the 2-core CI machine
 
 
-# --------------------------------------------------------------------------- running the CLI
-
-
-def mapcli(*args: Any, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess[str]:
-    env = {k: v for k, v in os.environ.items() if k not in ("MAPCLI_MODEL_DIR", "MAPCLI_DEBUG")}
-    return subprocess.run([sys.executable, "-m", "mapcli", *map(str, args)], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=timeout)
-
-
-def tree(root: Path) -> dict[str, bytes]:
-    """Every file under ``root`` (relative path -> bytes): a directory's full state."""
-    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
-            if p.is_file()}
-
-
-def assert_trouble(result: subprocess.CompletedProcess[str], *fragments: str,
-                   json_lines: bool = False) -> str:
-    """Exit 2, one ``Error:`` line holding every fragment, no traceback; returns the message."""
-    assert result.returncode == 2, (result.returncode, result.stderr, result.stdout)
-    assert "Traceback" not in result.stderr
-    lines = result.stderr.splitlines()
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("Error: "), lines[0]
-    message = lines[0].removeprefix("Error: ")
-    for fragment in fragments:
-        assert fragment in message, (fragment, message)
-    if json_lines:
-        records = [json.loads(line) for line in result.stdout.splitlines()]
-        assert len(records) == 1, result.stdout
-        assert records[0]["error"] == message
-    return message
-
-
 # --------------------------------------------------------------------------- logs to break
 
 CHUNK = 4096
-
-
-def write_plain_ros2(path: Path, arrays: dict[str, Any], *, crcs: bool,
-                     compression: str = "none") -> Path:
-    """A ROS 2 log like the toy ones, written with chosen chunk CRCs and compression."""
-    from mcap.writer import CompressionType
-    from mcap_ros2.writer import Writer
-
-    kind = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD}[compression]
-    with open(path, "wb") as f:
-        writer = Writer(f, chunk_size=CHUNK, compression=kind, enable_crcs=crcs)
-        types = {"wrench": "geometry_msgs/msg/WrenchStamped",
-                 "pose": "geometry_msgs/msg/PoseStamped"}
-        schemas = {k: writer.register_msgdef(v, msg_definition(v)) for k, v in types.items()}
-        rows = [[(WRENCH_TOPIC, "wrench", int(t), v)
-                 for t, v in zip(arrays["wrench_t_ns"], arrays["wrench"], strict=True)],
-                [(POSE_TOPIC, "pose", int(t), v)
-                 for t, v in zip(arrays["pose_t_ns"], arrays["pose"], strict=True)],
-                [(GOAL_TOPIC, "pose", int(arrays["pose_t_ns"][0]), arrays["goal"])]]
-        for topic, role, t, values in interleave(rows):
-            writer.write_message(topic, schemas[role], ros_message(types[role], values, t),
-                                 log_time=t)
-        writer.finish()
-    return path
-
-
-def data_end_offset(data: bytes) -> int:
-    """Byte offset of the DataEnd record (opcode 0x0F) among the top-level records."""
-    pos = 8
-    while pos + 9 <= len(data):
-        opcode, length = data[pos], struct.unpack_from("<Q", data, pos + 1)[0]
-        if opcode == 0x0F:
-            return pos
-        pos += 9 + length
-    raise AssertionError("no DataEnd record")
-
-
-def top_records(data: bytes) -> list[tuple[int, int, int]]:
-    """(opcode, start, end) of each top-level record after the magic."""
-    out, pos = [], 8
-    while pos + 9 <= len(data):
-        length = struct.unpack_from("<Q", data, pos + 1)[0]
-        if pos + 9 + length > len(data):
-            break
-        out.append((data[pos], pos, pos + 9 + length))
-        pos += 9 + length
-    return out
-
-
-def flip(data: bytes, where: int, mask: int = 0xFF) -> bytes:
-    out = bytearray(data)
-    out[where] ^= mask
-    return bytes(out)
 
 
 @dataclass
@@ -669,7 +584,7 @@ def outcomes(tmp_path_factory: pytest.TempPathFactory, toy_model: Path,
 
     def run(call: Call) -> subprocess.CompletedProcess[str]:
         assert call.cwd is not None
-        return mapcli(*call.args, cwd=call.cwd)
+        return run_mapcli(*call.args, cwd=call.cwd)
 
     with ThreadPoolExecutor(WORKERS) as pool:
         for call, result in zip(calls.values(), pool.map(run, calls.values()), strict=True):

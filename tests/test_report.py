@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from helpers.cli import mapcli_argv, run_mapcli
 from typer.testing import CliRunner
 
 pytest.importorskip("matplotlib")
@@ -19,11 +20,6 @@ from mapcli.cli import app  # noqa: E402
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 MISSING = "Error: --report needs matplotlib, which is not installed; pip install 'mapcli[plot]'"
-
-
-def mapcli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "mapcli", *map(str, args)],
-                          capture_output=True, text=True, cwd=cwd, timeout=120)
 
 
 def png_size(path: Path) -> tuple[int, int]:
@@ -46,8 +42,8 @@ def assessed(toy_model, toy_dataset, tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
     junk = out / "junk.mcap"
     junk.write_bytes(b"\x00" * 64)
-    result = mapcli("assess", "-m", toy_model, "--json", "--report", out / "pictures",
-                    toy_dataset / "rep_01.mcap", toy_dataset / "rep_08.mcap", junk)
+    result = run_mapcli("assess", "-m", toy_model, "--json", "--report", out / "pictures",
+                        toy_dataset / "rep_01.mcap", toy_dataset / "rep_08.mcap", junk)
     return result, out / "pictures"
 
 
@@ -67,8 +63,8 @@ def test_assess_report_writes_one_picture_per_log(assessed):
 
 def test_assess_report_is_byte_reproducible(assessed, toy_model, toy_dataset, tmp_path):
     _, pictures = assessed  # drawn in this session: same bytes is a same-machine promise
-    again = mapcli("assess", "-m", toy_model, "-q", "--report", tmp_path,
-                   toy_dataset / "rep_08.mcap")
+    again = run_mapcli("assess", "-m", toy_model, "-q", "--report", tmp_path,
+                       toy_dataset / "rep_08.mcap")
     assert again.returncode == 1, again.stderr
     assert (tmp_path / "rep_08.png").read_bytes() == (pictures / "rep_08.png").read_bytes()
 
@@ -77,8 +73,8 @@ def test_same_stem_twice_is_refused_before_any_work(toy_model, toy_dataset, tmp_
     other = tmp_path / "other"
     other.mkdir()
     shutil.copy(toy_dataset / "rep_01.mcap", other / "rep_01.mcap")
-    result = mapcli("assess", "-m", toy_model, "--report", tmp_path / "pictures",
-                    toy_dataset / "rep_01.mcap", other / "rep_01.mcap")
+    result = run_mapcli("assess", "-m", toy_model, "--report", tmp_path / "pictures",
+                        toy_dataset / "rep_01.mcap", other / "rep_01.mcap")
     assert result.returncode == 2
     assert result.stderr.strip().splitlines() == [
         f"Error: {toy_dataset / 'rep_01.mcap'} and {other / 'rep_01.mcap'} would both be "
@@ -89,8 +85,8 @@ def test_same_stem_twice_is_refused_before_any_work(toy_model, toy_dataset, tmp_
 def test_train_report(toy_model, toy_dataset, tmp_path):
     model = tmp_path / "model"
     shutil.copytree(toy_model, model)
-    result = mapcli("train", toy_dataset / "labels.csv", "-m", model, "-j", "1",
-                    "--report", tmp_path / "pictures")
+    result = run_mapcli("train", toy_dataset / "labels.csv", "-m", model, "-j", "1",
+                        "--report", tmp_path / "pictures")
     assert result.returncode == 0, result.stderr
     assert_station_picture(tmp_path / "pictures" / "train.png")
     assert f"report: {tmp_path / 'pictures' / 'train.png'}" in result.stderr
@@ -137,7 +133,7 @@ def _run_with_terminal_stderr(args, stdout_path: Path) -> tuple[int, str]:
 
     master, slave = pty.openpty()
     with open(stdout_path, "wb") as out:
-        proc = subprocess.Popen([sys.executable, "-m", "mapcli", *map(str, args)],
+        proc = subprocess.Popen(mapcli_argv(*args),
                                 stdout=out, stderr=slave, stdin=subprocess.DEVNULL)
     os.close(slave)
     seen = b""
@@ -170,7 +166,7 @@ def test_progress_bar_on_a_terminal_leaves_stdout_alone(toy_model, toy_dataset, 
 
 def test_no_progress_bar_off_a_terminal_or_when_quiet(toy_dataset, tmp_path):
     logs = [toy_dataset / "rep_01.mcap", toy_dataset / "rep_02.mcap"]
-    plain = mapcli("ingest", "--out-dir", tmp_path, *logs)
+    plain = run_mapcli("ingest", "--out-dir", tmp_path, *logs)
     assert plain.returncode == 0 and "\x1b[" not in plain.stderr
     assert plain.stderr.count(" -> ") == 2
     code, terminal = _run_with_terminal_stderr(["ingest", "-q", "--out-dir", tmp_path, *logs],
