@@ -15,6 +15,7 @@ import joblib
 import numpy as np
 import pytest
 from helpers.cli import run_mapcli
+from helpers.png import assert_station_picture
 from helpers.toy import snap_fit_arrays
 from helpers.writers import write_ros2_log
 
@@ -241,8 +242,6 @@ def test_a_six_axis_model_records_no_axes_and_says_all_six(toy_model: Path) -> N
 
 def test_report_pictures_of_a_three_axis_model(model: Path, logs: Path, tmp_path: Path) -> None:
     pytest.importorskip("matplotlib")
-    from test_report import assert_station_picture
-
     from mapcli.report import assessment_view, training_set
     from mapcli.station import load_assessor
 

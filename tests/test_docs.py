@@ -7,11 +7,10 @@ from __future__ import annotations
 import difflib
 import re
 import shutil
-import struct
-from pathlib import Path
 
 import docs_tools
 import pytest
+from helpers.png import png_size
 
 REGENERATE_CLI = "python tests/docs_tools.py cli"
 REGENERATE_EXAMPLES = "python tests/docs_tools.py examples"
@@ -50,12 +49,6 @@ def test_links_of_the_operator_docs_resolve():
                     ("quickstart.md", "station.md", "cli.md")):
                 continue  # the method and evaluation pages have their own owners
             assert (page.parent / target).exists(), f"{page.name} links to missing {target}"
-
-
-def _png_size(path: Path) -> tuple[int, int]:
-    data = path.read_bytes()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n", path
-    return struct.unpack(">II", data[16:24])
 
 
 @pytest.fixture(scope="module")
@@ -100,7 +93,7 @@ def test_documented_pictures_come_from_the_documented_commands(examples):
         made, shipped = folder / source, docs_tools.DOCS / target
         assert made.exists(), f"the documented commands no longer write {source}"
         assert shipped.exists(), f"docs/{target} is missing; run `{REGENERATE_EXAMPLES}`"
-        assert _png_size(made) == _png_size(shipped) == (1920, 1080)
+        assert png_size(made) == png_size(shipped) == (1920, 1080)
         assert f"]({target})" in (docs_tools.DOCS / "quickstart.md").read_text()
     shutil.rmtree(folder / "report", ignore_errors=True)
 

@@ -5,35 +5,20 @@ from __future__ import annotations
 
 import json
 import shutil
-import struct
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 from helpers.cli import mapcli_argv, run_mapcli
+from helpers.png import assert_station_picture
 from typer.testing import CliRunner
 
 pytest.importorskip("matplotlib")
 
 from mapcli.cli import app  # noqa: E402
 
-PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 MISSING = "Error: --report needs matplotlib, which is not installed; pip install 'mapcli[plot]'"
-
-
-def png_size(path: Path) -> tuple[int, int]:
-    data = path.read_bytes()
-    assert data[:8] == PNG_SIGNATURE, f"{path} is not a PNG"
-    assert data[12:16] == b"IHDR"
-    width, height = struct.unpack(">II", data[16:24])
-    return width, height
-
-
-def assert_station_picture(path: Path) -> None:
-    assert path.is_file(), path
-    assert png_size(path) == (1920, 1080)
-    assert 30_000 < path.stat().st_size < 2_000_000
 
 
 @pytest.fixture(scope="module")

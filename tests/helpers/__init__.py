@@ -6,6 +6,7 @@
 * :mod:`helpers.surgery`: cutting, corrupting and reading the records of MCAP bytes.
 * :mod:`helpers.cli`: :func:`~helpers.cli.run_mapcli`, the real CLI in a subprocess,
   and the checks of what a station script sees.
+* :mod:`helpers.png`: checks of the station pictures (PNG size and header).
 
 ``conftest.py`` keeps only fixtures; test modules import from here, never from
 conftest or from each other.
