@@ -86,7 +86,7 @@ def main() -> None:
             started = time.perf_counter()
             (wrench, pose), _ = plain_decode(path)
         else:
-            from mapcli import fixed_cdr
+            from mapcli.logs import cdr as fixed_cdr
             from mapcli.logs import read_log
 
             fixed_cdr.ENABLED = task == "read"

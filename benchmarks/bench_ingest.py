@@ -27,8 +27,8 @@ from _child import plain_decode
 from _common import SAMPLE_LOGS, interleaved, median, met, print_machine, ratio, row
 from logs_for_bench import write_log
 
-from mapcli import fixed_cdr
-from mapcli import logs as mapcli_logs
+from mapcli.logs import cdr as fixed_cdr
+from mapcli.logs import container as mapcli_logs
 from mapcli.logs import read_log
 from mapcli.station import IngestSettings, ingest
 

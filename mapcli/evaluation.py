@@ -89,7 +89,9 @@ class FeaturizedDataset:
 @functools.lru_cache(maxsize=1)
 def _method_fingerprint() -> str:
     """sha256 of the modules that compute features: a change to any of them refits."""
-    from mapcli import alignment, features, logs, messages, runs, wrench_models
+    from mapcli import alignment, features, runs, wrench_models
+    from mapcli.logs import container as logs
+    from mapcli.logs import shapes as messages
 
     digest = hashlib.sha256()
     for module in (logs, messages, runs, alignment, wrench_models, features):

@@ -40,7 +40,7 @@ from mapcli.logs import (
     resolve_log_path,
     select_topics,
 )
-from mapcli.messages import (
+from mapcli.logs.shapes import (
     NO_SHAPE,
     parse_definitions,
     shape_from_json_messages,

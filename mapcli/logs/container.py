@@ -51,8 +51,8 @@ from mcap.records import (
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from mapcli.errors import LogError, StreamError, TruncatedLogError, UsageError
-from mapcli.fixed_cdr import accelerate
-from mapcli.messages import (
+from mapcli.logs.cdr import accelerate
+from mapcli.logs.shapes import (
     DecoderUnavailable,
     Getter,
     SchemaUnusable,

@@ -31,7 +31,7 @@ from typing import Any
 
 from mcap.records import Schema
 
-from mapcli.messages import parse_definitions
+from mapcli.logs.shapes import parse_definitions
 
 _TIME = [("int32", "sec"), ("uint32", "nanosec")]
 _HEADER = [("builtin_interfaces/Time", "stamp"), ("string", "frame_id")]
