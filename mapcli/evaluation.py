@@ -89,12 +89,12 @@ class FeaturizedDataset:
 @functools.lru_cache(maxsize=1)
 def _method_fingerprint() -> str:
     """sha256 of the modules that compute features: a change to any of them refits."""
-    from mapcli import alignment, features, runs, wrench_models
-    from mapcli.logs import container as logs
-    from mapcli.logs import shapes as messages
+    from mapcli import alignment, features, logs, runs, wrench_models
+    from mapcli.logs import cdr, container, decoding, definitions, scan, shapes, streams, topics
 
     digest = hashlib.sha256()
-    for module in (logs, messages, runs, alignment, wrench_models, features):
+    for module in (logs, container, scan, topics, shapes, decoding, cdr, streams, definitions,
+                   runs, alignment, wrench_models, features):
         digest.update(Path(str(module.__file__)).read_bytes())
     return digest.hexdigest()
 

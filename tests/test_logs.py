@@ -40,12 +40,8 @@ from mapcli.logs import (
     resolve_log_path,
     select_topics,
 )
-from mapcli.logs.shapes import (
-    NO_SHAPE,
-    parse_definitions,
-    shape_from_json_messages,
-    shape_from_schema,
-)
+from mapcli.logs.definitions import parse_definitions
+from mapcli.logs.shapes import NO_SHAPE, shape_from_json_messages, shape_from_schema
 
 OFFSET_NS = 2_500_000_000
 

@@ -25,96 +25,23 @@ import numpy as np
 from mcap.writer import CompressionType, IndexType
 from mcap.writer import Writer as McapWriter
 
+from mapcli.logs import definitions
+
 WRENCH_TOPIC = "/ft_sensor/wrench"
 POSE_TOPIC = "/robot/ee_pose"
 GOAL_TOPIC = "/robot/goal_pose"
 ENDPOINT_TOPIC = "/robot/limb/right/endpoint_state"
 T0_NS = 1_700_000_000_000_000_000
 
-SEPARATOR = "=" * 80
 T = TypeVar("T")
 Row = Sequence[float] | np.ndarray  # one row of values
 
-# --------------------------------------------------------------------------- definitions
-# Message definitions as the recorders store them: the main definition, then one
-# "MSG: pkg/Type" block per dependency (depth first, each once).
-
-_ROS2_TEXT = {
-    "builtin_interfaces/Time": "int32 sec\nuint32 nanosec",
-    "std_msgs/Header": "builtin_interfaces/Time stamp\nstring frame_id",
-    "geometry_msgs/Vector3": "float64 x\nfloat64 y\nfloat64 z",
-    "geometry_msgs/Point": "float64 x\nfloat64 y\nfloat64 z",
-    "geometry_msgs/Quaternion": "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1",
-}
-_ROS1_TEXT = {
-    "std_msgs/Header": "uint32 seq\ntime stamp\nstring frame_id",
-    "geometry_msgs/Vector3": "float64 x\nfloat64 y\nfloat64 z",
-    "geometry_msgs/Point": "float64 x\nfloat64 y\nfloat64 z",
-    "geometry_msgs/Quaternion": "float64 x\nfloat64 y\nfloat64 z\nfloat64 w",
-}
-_HEADER2, _HEADER1 = "std_msgs/Header header", "Header header"
-_COMMON = {  # pkg/Type -> (text with {header}, dependencies)
-    "geometry_msgs/Wrench": ("# force and torque\nVector3  force\nVector3  torque",
-                             ["geometry_msgs/Vector3"]),
-    "geometry_msgs/WrenchStamped": ("{header}\nWrench wrench",
-                                    ["std_msgs/Header", "geometry_msgs/Wrench"]),
-    "geometry_msgs/Pose": ("Point position\nQuaternion orientation",
-                           ["geometry_msgs/Point", "geometry_msgs/Quaternion"]),
-    "geometry_msgs/PoseStamped": ("{header}\nPose pose", ["std_msgs/Header", "geometry_msgs/Pose"]),
-    "geometry_msgs/PoseWithCovariance": ("Pose pose\nfloat64[36] covariance",
-                                         ["geometry_msgs/Pose"]),
-    "geometry_msgs/PoseWithCovarianceStamped": (
-        "{header}\nPoseWithCovariance pose",
-        ["std_msgs/Header", "geometry_msgs/PoseWithCovariance"]),
-    "geometry_msgs/Transform": ("Vector3 translation\nQuaternion rotation",
-                                ["geometry_msgs/Vector3", "geometry_msgs/Quaternion"]),
-    "geometry_msgs/TransformStamped": (
-        "{header}\nstring child_frame_id\nTransform transform",
-        ["std_msgs/Header", "geometry_msgs/Transform"]),
-    "geometry_msgs/Twist": ("Vector3  linear\nVector3  angular", ["geometry_msgs/Vector3"]),
-    "geometry_msgs/TwistWithCovariance": ("Twist twist\nfloat64[36] covariance",
-                                          ["geometry_msgs/Twist"]),
-    "nav_msgs/Odometry": (
-        "{header}\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\n"
-        "geometry_msgs/TwistWithCovariance twist",
-        ["std_msgs/Header", "geometry_msgs/PoseWithCovariance",
-         "geometry_msgs/TwistWithCovariance"]),
-    "baxter_core_msgs/EndpointState": (
-        "{header}\ngeometry_msgs/Pose pose\ngeometry_msgs/Twist twist\n"
-        "geometry_msgs/Wrench wrench",
-        ["std_msgs/Header", "geometry_msgs/Pose", "geometry_msgs/Twist", "geometry_msgs/Wrench"]),
-    "sensor_msgs/JointState": (
-        "{header}\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort",
-        ["std_msgs/Header"]),
-}
-_DEPS = {"std_msgs/Header": ["builtin_interfaces/Time"]}
-
-
 def msg_definition(type_name: str, *, ros: int = 2) -> str:
-    """The concatenated definition of ``pkg/Type`` (or ``pkg/msg/Type``) for ROS 1 or 2."""
-    parts = type_name.split("/")
-    main = f"{parts[0]}/{parts[-1]}"
-    basics = _ROS2_TEXT if ros == 2 else _ROS1_TEXT
-    header = _HEADER2 if ros == 2 else _HEADER1
+    """The definition test logs are written with: the standard one without its comments.
 
-    def text(name: str) -> tuple[str, list[str]]:
-        if name in _COMMON:
-            body, deps = _COMMON[name]
-            return body.format(header=header), deps
-        deps = _DEPS.get(name, []) if ros == 2 else []
-        return basics[name], deps
-
-    order: list[str] = []
-
-    def visit(name: str) -> None:
-        for dep in text(name)[1]:
-            if dep not in order:
-                order.append(dep)
-                visit(dep)
-
-    visit(main)
-    blocks = [text(main)[0]] + [f"MSG: {dep}\n{text(dep)[0]}" for dep in order]
-    return f"\n{SEPARATOR}\n".join(blocks) + "\n"
+    Small schemas keep the 4 KiB test chunks holding many messages.
+    """
+    return definitions.msg_definition(type_name, ros=ros, comments=False)
 
 
 # --------------------------------------------------------------------------- test data

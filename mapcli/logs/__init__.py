@@ -1,18 +1,231 @@
-"""Reading logs (being split into modules)."""
+"""Reading logs: the wrench, pose and goal streams of one MCAP file.
+
+:func:`read_log` opens an ``.mcap`` file (or a rosbag2 directory holding one),
+picks the wrench, pose and goal topics, decodes only those, and returns
+time-sorted, de-duplicated float arrays (:class:`LogStreams`).
+:func:`inspect_log` reports what is in a log and what :func:`read_log` would
+pick (for ``mapcli info``). The pipeline, one module per step:
+
+- :mod:`~mapcli.logs.container`: opening a log; an indexed reader (through the
+  summary) or a scanning reader behind one factory, ``make_reader``;
+- :mod:`~mapcli.logs.scan`: the front-to-back scan and how damage is described;
+- :mod:`~mapcli.logs.topics`: what each channel carries, and topic selection;
+- :mod:`~mapcli.logs.shapes`: where a message keeps its wrench, pose and stamp;
+- :mod:`~mapcli.logs.decoding`: the ordered list of decoder factories (the
+  fixed-layout CDR reader of :mod:`~mapcli.logs.cdr` first, then ROS 2, ROS 1, JSON);
+- :mod:`~mapcli.logs.streams`: messages into checked arrays, time base, goal, recovery;
+- :mod:`~mapcli.logs.definitions`: the standard ROS message definitions and their parser.
+
+A damaged log (truncated or corrupt) raises
+:class:`~mapcli.errors.TruncatedLogError`; with ``recover=True`` its readable
+part is used. Time base: header stamps when both the wrench and the pose stream
+have them (and none is zero), else the log time for both; the choice is
+recorded in each :class:`Stream`.
+"""
 
 from __future__ import annotations
 
-from mapcli.logs.container import (
-    ChannelSummary,
-    LogStreams,
-    LogSummary,
+import os
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from mapcli.errors import LogError, StreamError, UsageError
+from mapcli.logs.container import make_reader, open_checked, resolve_log_path
+from mapcli.logs.streams import (
+    TIME_BASES,
     Stream,
-    inspect_log,
-    read_log,
-    resolve_log_path,
-    select_topics,
+    default_time_base,
+    goal_from_metadata,
+    goal_from_topic,
+    make_plans,
+    make_stream,
+    time_base_of,
+    too_few_to_recover,
+    truncated,
     why_unrecoverable,
 )
+from mapcli.logs.topics import (
+    ChannelSummary,
+    Pick,
+    Selection,
+    channel_summaries,
+    duration_s,
+    select_topics,
+)
 
-__all__ = ["ChannelSummary", "LogStreams", "LogSummary", "Stream", "inspect_log", "read_log",
-           "resolve_log_path", "select_topics", "why_unrecoverable"]
+__all__ = ["ChannelSummary", "LogStreams", "LogSummary", "Pick", "Selection", "Stream",
+           "inspect_log", "read_log", "resolve_log_path", "select_topics", "why_unrecoverable"]
+
+
+@dataclass(frozen=True)
+class LogStreams:
+    """What :func:`read_log` returns: the streams of one log and where they came from.
+
+    ``goal`` is an ndarray of shape (7,) ``x y z qx qy qz qw``, or None when
+    the log has no goal (``goal_source`` ``"none"``).
+    """
+
+    path: Path
+    sha256: str
+    wrench: Stream
+    pose: Stream
+    goal: np.ndarray | None
+    goal_source: str
+    goal_topic: str | None
+    warnings: tuple[str, ...]
+    recovered: bool
+
+
+@dataclass(frozen=True)
+class LogSummary:
+    """What :func:`inspect_log` reports about one log (like ``ros2 bag info``).
+
+    ``damage`` describes where a damaged log stops (``readable`` messages
+    could be read before it), None for a sound log. ``goal_source`` is where
+    :func:`read_log` would take the goal: ``"topic"``, ``"metadata"`` or
+    ``"none"`` (the final pose is used downstream).
+    """
+
+    path: Path
+    size: int
+    sha256: str
+    profile: str
+    library: str
+    start_ns: int | None
+    end_ns: int | None
+    duration_s: float
+    message_count: int
+    channels: tuple[ChannelSummary, ...]
+    wrench: Pick
+    pose: Pick
+    goal: Pick
+    goal_source: str
+    time_base: str | None
+    time_base_reason: str
+    damage: str | None
+    readable: int
+    warnings: tuple[str, ...]
+
+
+def read_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None,
+             pose_topic: str | None = None, goal_topic: str | None = None,
+             time_base: str | None = None, recover: bool = False) -> LogStreams:
+    """Reads the wrench, pose and goal streams of one log.
+
+    Args:
+        path: an ``.mcap`` file or a rosbag2 directory holding exactly one.
+        wrench_topic, pose_topic, goal_topic: override the choice by shape.
+        time_base: None (header stamps when both streams have them, else log
+            time), ``"header"`` or ``"log"``.
+        recover: return the readable part of a damaged log instead of raising,
+            and drop isolated non-finite wrench and pose messages (with a warning).
+
+    Raises:
+        LogError: the file is missing, not MCAP, damaged (TruncatedLogError) or
+            holds a malformed goal metadata record.
+        StreamError: no usable wrench or pose stream, several and no flag, a
+            flag that names no such stream, non-finite values or a zero
+            quaternion in a chosen stream.
+    """
+    if time_base not in (None, *TIME_BASES):
+        raise UsageError(f"time base must be 'header' or 'log', not {time_base!r}",
+                         hint="pass --time-base header or --time-base log")
+    mcap_path = resolve_log_path(path)
+    f, size, sha256 = open_checked(mcap_path)
+    with f:
+        reader = make_reader(f, size)
+        cat = reader.catalogue
+        channels, shapes = channel_summaries(cat)
+        selection = select_topics(channels, path=mcap_path, wrench_topic=wrench_topic,
+                                  pose_topic=pose_topic, goal_topic=goal_topic)
+        if cat.damage is not None:  # advise --recover only where it can give a run
+            too_few = why_unrecoverable(selection, channels)
+            if too_few is None and selection.goal.error is not None:
+                too_few = selection.goal.error.message
+            if too_few is not None or not recover:
+                raise truncated(mcap_path, cat, too_few)
+        selection.raise_first_error()
+        by_topic = {c.topic: c for c in channels}
+        roles = {pick.role: by_topic[pick.topic]
+                 for pick in (selection.wrench, selection.pose, selection.goal)
+                 if pick.topic is not None}
+        catalogue = cat
+        sinks, cat = reader.read(lambda: make_plans(catalogue, shapes, mcap_path, roles))
+    warnings = list(cat.notes)
+    if cat.damage is not None:
+        too_few = too_few_to_recover({role: len(sinks[role].t_log) for role in ("wrench", "pose")})
+        if too_few is not None or not recover:
+            raise truncated(mcap_path, cat, too_few)
+        warnings.append(f"damaged log ({cat.damage}); recovered the first "
+                        f"{cat.message_count} readable messages")
+    base = time_base_of(sinks, time_base, mcap_path, warnings)
+    wrench = make_stream(sinks["wrench"], base, mcap_path, warnings, recover=recover)
+    pose = make_stream(sinks["pose"], base, mcap_path, warnings, recover=recover)
+
+    goal, goal_source, goal_from = None, "none", None
+    if "goal" in sinks:
+        goal = goal_from_topic(sinks["goal"], base, mcap_path)
+        if goal is not None:
+            goal_source, goal_from = "topic", sinks["goal"].info.topic
+        elif goal_topic is not None:
+            raise StreamError(f"goal topic {goal_topic} has no messages", path=mcap_path,
+                              hint="pass another --goal-topic, or --goal")
+        else:
+            warnings.append(f"goal topic {sinks['goal'].info.topic} has no messages")
+    if goal is None:
+        goal = goal_from_metadata(cat, mcap_path)
+        if goal is not None:
+            goal_source = "metadata"
+    return LogStreams(path=mcap_path, sha256=sha256, wrench=wrench, pose=pose, goal=goal,
+                      goal_source=goal_source, goal_topic=goal_from,
+                      warnings=tuple(warnings), recovered=cat.damage is not None)
+
+
+def inspect_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None,
+                pose_topic: str | None = None, goal_topic: str | None = None) -> LogSummary:
+    """What is in a log and what :func:`read_log` would pick from it, without decoding it.
+
+    The topic flags are those of :func:`read_log`. Damage found while
+    cataloguing (a truncated file, one without a sound summary) is reported in
+    ``damage`` and ``readable``, not raised; so are selection failures (in the
+    :class:`Pick` reasons). A log with a sound summary is not read through, so
+    a corrupt chunk in it only shows when :func:`read_log` reads it.
+
+    Raises:
+        LogError: the path is missing or not an MCAP file.
+    """
+    mcap_path = resolve_log_path(path)
+    f, size, sha256 = open_checked(mcap_path)
+    with f:
+        cat = make_reader(f, size).catalogue
+    channels, _ = channel_summaries(cat)
+    selection = select_topics(channels, path=mcap_path, wrench_topic=wrench_topic,
+                              pose_topic=pose_topic, goal_topic=goal_topic)
+    goal, goal_source = selection.goal, "topic" if selection.goal.topic else "none"
+    if goal.error is None and goal.topic is None:
+        try:
+            from_metadata = goal_from_metadata(cat, mcap_path)
+        except LogError as exc:
+            goal = replace(goal, reason=str(exc))
+        else:
+            if from_metadata is not None:
+                goal_source = "metadata"
+                goal = replace(goal, reason="metadata record 'mapcli' key 'goal'")
+            else:
+                goal = replace(goal, reason=f"{goal.reason}, no 'mapcli' goal metadata: "
+                               "the final pose will serve as the goal")
+    by_topic = {c.topic: c for c in channels}
+    base: str | None = None
+    base_reason = "no wrench and pose streams to time"
+    if selection.wrench.topic and selection.pose.topic:
+        base, base_reason = default_time_base(by_topic[selection.wrench.topic],
+                                               by_topic[selection.pose.topic])
+    return LogSummary(
+        path=mcap_path, size=size, sha256=sha256, profile=cat.profile, library=cat.library,
+        start_ns=cat.start_ns, end_ns=cat.end_ns, duration_s=duration_s(cat),
+        message_count=cat.message_count, channels=tuple(channels),
+        wrench=selection.wrench, pose=selection.pose, goal=goal, goal_source=goal_source,
+        time_base=base, time_base_reason=base_reason, damage=cat.damage,
+        readable=cat.message_count, warnings=tuple(cat.notes))
