@@ -86,10 +86,10 @@ def main() -> None:
             started = time.perf_counter()
             (wrench, pose), _ = plain_decode(path)
         else:
-            from mapcli.logs import cdr as fixed_cdr
+            from mapcli.logs import cdr
             from mapcli.logs import read_log
 
-            fixed_cdr.ENABLED = task == "read"
+            cdr.ENABLED = task == "read"
             out["rss_before_kb"] = _rss_kb()
             started = time.perf_counter()
             streams = read_log(path)

@@ -8,7 +8,7 @@ Three readers of the same file, interleaved round by round in one process:
   must do with that decoder);
 * ``mapcli read_log``: :func:`mapcli.logs.read_log` as ``ingest`` and
   ``assess`` call it (topic choice, checks, time base, sorting,
-  de-duplication), with the fixed-layout CDR fast path (:mod:`mapcli.fixed_cdr`);
+  de-duplication), with the fixed-layout CDR fast path (:mod:`mapcli.logs.cdr`);
 * ``mapcli read_log, real decoder``: the same with the fast path off.
 
 and ``mapcli ingest`` as a library call (read + resampling to 100 steps).
@@ -27,9 +27,8 @@ from _child import plain_decode
 from _common import SAMPLE_LOGS, interleaved, median, met, print_machine, ratio, row
 from logs_for_bench import write_log
 
-from mapcli.logs import cdr as fixed_cdr
-from mapcli.logs import container as mapcli_logs
-from mapcli.logs import read_log
+from mapcli.logs import cdr
+from mapcli.logs import decoding, read_log
 from mapcli.station import IngestSettings, ingest
 
 TARGET = 1.20
@@ -37,12 +36,12 @@ TARGET = 1.20
 
 def read_both(path: Path) -> tuple[object, object]:
     try:
-        fixed_cdr.ENABLED = True
+        cdr.ENABLED = True
         fast = read_log(path)
-        fixed_cdr.ENABLED = False
+        cdr.ENABLED = False
         real = read_log(path)
     finally:
-        fixed_cdr.ENABLED = True
+        cdr.ENABLED = True
     return fast, real
 
 
@@ -62,23 +61,24 @@ def check_all(extra: list[Path]) -> str:
     logs = sorted(SAMPLE_LOGS.glob("**/*.mcap")) + extra
     accelerated: set[Path] = set()
     current: list[Path] = []
-    real_accelerate = mapcli_logs.accelerate
+    real_fast = decoding.DECODERS[0]
+    assert real_fast is decoding.fixed_layout_cdr
 
-    def counting(schema, encoding, decode, feeds):  # noqa: ANN001, ANN202
-        fast = real_accelerate(schema, encoding, decode, feeds)
-        if fast[0] is not decode:  # the fast path took this channel
+    def counting(encoding, schema, shape):  # noqa: ANN001, ANN202
+        fast = real_fast(encoding, schema, shape)
+        if fast is not None:  # the fast path took this channel
             accelerated.add(current[0])
         return fast
 
     differ = []
-    mapcli_logs.accelerate = counting
+    decoding.DECODERS[0] = counting
     try:
         for p in logs:
             current[:] = [p]
             if not same(*read_both(p)):
                 differ.append(str(p))
     finally:
-        mapcli_logs.accelerate = real_accelerate
+        decoding.DECODERS[0] = real_fast
     for p in differ:
         print(f"DIFFERENT: {p}")
     print(f"fast path vs real decoder: {len(logs) - len(differ)} of {len(logs)} logs give "
@@ -112,11 +112,11 @@ def main() -> None:
         return read_log(path)
 
     def real_read() -> object:
-        fixed_cdr.ENABLED = False
+        cdr.ENABLED = False
         try:
             return read_log(path)
         finally:
-            fixed_cdr.ENABLED = True
+            cdr.ENABLED = True
 
     candidates = {
         "plain decode": lambda: plain_decode(str(path)),
