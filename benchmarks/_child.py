@@ -86,8 +86,7 @@ def main() -> None:
             started = time.perf_counter()
             (wrench, pose), _ = plain_decode(path)
         else:
-            from mapcli.logs import cdr
-            from mapcli.logs import read_log
+            from mapcli.logs import cdr, read_log
 
             cdr.ENABLED = task == "read"
             out["rss_before_kb"] = _rss_kb()

@@ -27,8 +27,7 @@ from _child import plain_decode
 from _common import SAMPLE_LOGS, interleaved, median, met, print_machine, ratio, row
 from logs_for_bench import write_log
 
-from mapcli.logs import cdr
-from mapcli.logs import decoding, read_log
+from mapcli.logs import cdr, decoding, read_log
 from mapcli.station import IngestSettings, ingest
 
 TARGET = 1.20

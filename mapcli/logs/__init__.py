@@ -151,8 +151,8 @@ def read_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None,
         roles = {pick.role: by_topic[pick.topic]
                  for pick in (selection.wrench, selection.pose, selection.goal)
                  if pick.topic is not None}
-        catalogue = cat
-        sinks, cat = reader.read(lambda: make_plans(catalogue, shapes, mcap_path, roles))
+        sinks, cat = reader.read(
+            lambda: make_plans(reader.catalogue, shapes, mcap_path, roles))
     warnings = list(cat.notes)
     if cat.damage is not None:
         too_few = too_few_to_recover({role: len(sinks[role].t_log) for role in ("wrench", "pose")})
