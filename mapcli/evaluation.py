@@ -90,12 +90,13 @@ class FeaturizedDataset:
 @functools.lru_cache(maxsize=1)
 def _method_fingerprint() -> str:
     """sha256 of the modules that compute features: a change to any of them refits."""
-    from mapcli import alignment, features, logs, messages, runs
+    from mapcli import alignment, features, logs, runs
+    from mapcli.logs import cdr, container, decoding, definitions, scan, shapes, streams, topics
     from mapcli.model import axes, gp, kernel, numerics, optimise
 
     digest = hashlib.sha256()
-    for module in (logs, messages, runs, alignment, axes, kernel, numerics, optimise, gp,
-                   features):
+    for module in (logs, container, scan, topics, shapes, decoding, cdr, streams, definitions,
+                   runs, alignment, axes, kernel, numerics, optimise, gp, features):
         digest.update(Path(str(module.__file__)).read_bytes())
     return digest.hexdigest()
 

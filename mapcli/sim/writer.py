@@ -14,6 +14,7 @@ from pathlib import Path
 from mcap.writer import CompressionType
 from mcap_ros2.writer import Writer
 
+from mapcli.logs.definitions import msg_definition
 from mapcli.sim.sensor import SimulatedRun
 
 WRENCH_TOPIC, POSE_TOPIC, GOAL_TOPIC = "/ft_sensor/wrench", "/robot/ee_pose", "/robot/goal_pose"
@@ -21,51 +22,9 @@ WRENCH_FRAME, POSE_FRAME = "ft_sensor", "base_link"
 MCAP_CHUNK_SIZE = 4 * 1024 * 1024
 
 
-_SEP = "=" * 80
-_DEFS = {
-    "builtin_interfaces/Time": (
-        "# This message communicates ROS Time defined here:\n"
-        "# https://design.ros2.org/articles/clock_and_time.html\n\n"
-        "# The seconds component, valid over all int32 values.\nint32 sec\n\n"
-        "# The nanoseconds component, valid in the range [0, 1e9).\nuint32 nanosec\n"),
-    "std_msgs/Header": (
-        "# Standard metadata for higher-level stamped data types.\n"
-        "# This is generally used to communicate timestamped data\n"
-        "# in a particular coordinate frame.\n\n"
-        "# Two-integer timestamp that is expressed as seconds and nanoseconds.\n"
-        "builtin_interfaces/Time stamp\n\n"
-        "# Transform frame with which this data is associated.\nstring frame_id\n"),
-    "geometry_msgs/Vector3": (
-        "# This represents a vector in free space.\n\n"
-        "# This is semantically different than a point.\n"
-        "# A vector is always anchored at the origin.\n"
-        "# When a transform is applied to a vector, only the rotational component is applied.\n\n"
-        "float64 x\nfloat64 y\nfloat64 z\n"),
-    "geometry_msgs/Wrench": (
-        "# This represents force in free space, separated into its linear and angular parts.\n\n"
-        "Vector3  force\nVector3  torque\n"),
-    "geometry_msgs/Point": (
-        "# This contains the position of a point in free space\n"
-        "float64 x\nfloat64 y\nfloat64 z\n"),
-    "geometry_msgs/Quaternion": (
-        "# This represents an orientation in free space in quaternion form.\n\n"
-        "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n"),
-    "geometry_msgs/Pose": (
-        "# A representation of pose in free space, composed of position and orientation.\n\n"
-        "Point position\nQuaternion orientation\n"),
-}
-WRENCH_STAMPED_DEF = "\n".join(
-    ["# A wrench with reference coordinate frame and timestamp\n\n"
-     "std_msgs/Header header\nWrench wrench\n"]
-    + [f"{_SEP}\nMSG: {name}\n{_DEFS[name]}" for name in
-       ("geometry_msgs/Wrench", "geometry_msgs/Vector3", "std_msgs/Header",
-        "builtin_interfaces/Time")])
-POSE_STAMPED_DEF = "\n".join(
-    ["# A Pose with reference coordinate frame and timestamp\n\nstd_msgs/Header header\n"
-     "Pose pose\n"]
-    + [f"{_SEP}\nMSG: {name}\n{_DEFS[name]}" for name in
-       ("geometry_msgs/Pose", "geometry_msgs/Point", "geometry_msgs/Quaternion",
-        "std_msgs/Header", "builtin_interfaces/Time")])
+# The recorder's concatenated definitions, from the one place logs and tests use too.
+WRENCH_STAMPED_DEF = msg_definition("geometry_msgs/msg/WrenchStamped")
+POSE_STAMPED_DEF = msg_definition("geometry_msgs/msg/PoseStamped")
 
 
 def _header(stamp_ns: int, frame: str) -> dict:
