@@ -59,7 +59,7 @@ def main() -> None:
     out: dict[str, float | int | str] = {"task": task}
     if task == "fit":
         n, repeats = int(sys.argv[2]), int(sys.argv[3])
-        from mapcli.station import IngestSettings, ingest
+        from mapcli.ingest import IngestSettings, ingest
         from mapcli.wrench_models import InputScaling, fit_wrench_model
 
         run = ingest(REPO / "sample_logs" / "square_snap_fit" / "dataset1" / "demo.mcap",

@@ -150,7 +150,7 @@ def fit_inputs(samples: int, *, per_dataset: int = 2, pattern: str = "*/dataset1
     Per dataset: the demo and the first ``per_dataset - 1`` reproductions,
     DTW-aligned onto the demo as ``assess`` does (so the run's N is the demo's).
     """
-    from mapcli.station import IngestSettings, ingest
+    from mapcli.ingest import IngestSettings, ingest
 
     settings = IngestSettings(samples=samples)
     out = []

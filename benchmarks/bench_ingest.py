@@ -29,8 +29,8 @@ from logs_for_bench import write_log
 
 from mapcli import fixed_cdr
 from mapcli import logs as mapcli_logs
+from mapcli.ingest import IngestSettings, ingest
 from mapcli.logs import read_log
-from mapcli.station import IngestSettings, ingest
 
 TARGET = 1.20
 

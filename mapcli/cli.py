@@ -231,7 +231,7 @@ def _check_time_base(time_base: str | None) -> None:
 
 def _settings(samples: int, time_base: str | None, wrench_topic: str | None,
               pose_topic: str | None, goal_topic: str | None) -> Any:
-    from mapcli.station import IngestSettings
+    from mapcli.ingest import IngestSettings
 
     _check_time_base(time_base)
     return IngestSettings(samples=samples, time_base=time_base, wrench_topic=wrench_topic,
@@ -263,8 +263,8 @@ def ingest(
     Example: mapcli ingest sample_logs/screwing/dataset1/rep_01.mcap -o rep_01.npz
     """
     try:
+        from mapcli.ingest import ingest as ingest_log
         from mapcli.runs import load_run, parse_goal, save_run
-        from mapcli.station import ingest as ingest_log
 
         if out is not None and len(logs) > 1:
             raise UsageError("-o/--out takes one log", hint="use --out-dir for several logs")

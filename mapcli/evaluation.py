@@ -32,9 +32,10 @@ from mapcli import __version__
 from mapcli.baselines import DtwNearestNeighbour, EnvelopeCheck
 from mapcli.errors import LabelsError, UsageError
 from mapcli.features import FEATURE_KINDS, similarity_features
+from mapcli.ingest import IngestSettings, ingest
 from mapcli.labels import SUCCESS, read_labels
 from mapcli.runs import Run
-from mapcli.station import Demo, IngestSettings, confusion, ingest
+from mapcli.station import Demo, confusion
 from mapcli.wrench_models import InputScaling, fit_wrench_model
 
 PROTOCOLS = ("states", "demos", "loo")

@@ -229,7 +229,7 @@ def assessment_view(assessor: Any, assessment: Any, *, threshold: float, recover
         recover: as passed to the assessment.
         training, band: reuse these across logs (they depend on the model only).
     """
-    from mapcli.station import prepare_run
+    from mapcli.ingest import prepare_run
 
     demo = assessor.demo
     run = prepare_run(assessment.log, demo, recover=recover)

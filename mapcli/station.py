@@ -28,7 +28,6 @@ from typing import Any
 import numpy as np
 
 from mapcli import __version__
-from mapcli.alignment import align_run
 from mapcli.classifier import NaiveBayes
 from mapcli.errors import (
     LabelsError,
@@ -39,6 +38,7 @@ from mapcli.errors import (
     UsageError,
 )
 from mapcli.features import DEFAULT_FEATURE_KIND, FEATURE_KINDS, similarity_features
+from mapcli.ingest import IngestSettings, ingest, prepare_run
 from mapcli.labels import FAILURE, SUCCESS, LabelledLog
 from mapcli.model_store import (
     CLASSIFIER_FILE,
@@ -54,10 +54,8 @@ from mapcli.model_store import (
     writer_lock,
 )
 from mapcli.runs import (
-    DEFAULT_SAMPLES,
     Run,
     load_run,
-    normalize_streams,
     run_from_bytes,
     run_to_bytes,
 )
@@ -76,36 +74,6 @@ from mapcli.wrench_models import (
 )
 
 KERNEL = "theta0*exp(-theta1/2*(|dt|^2+|dx|^2+1-<q,q'>^2)) + sigma2*I"
-
-
-@dataclass(frozen=True)
-class IngestSettings:
-    """How logs are turned into runs; stored per demo and reused for every run."""
-
-    samples: int = DEFAULT_SAMPLES
-    time_base: str | None = None
-    wrench_topic: str | None = None
-    pose_topic: str | None = None
-    goal_topic: str | None = None
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> IngestSettings:
-        return cls(**{k: data.get(k) for k in ("time_base", "wrench_topic", "pose_topic",
-                                                "goal_topic")},
-                   samples=int(data.get("samples", DEFAULT_SAMPLES)))
-
-
-def ingest(path: str | Path, settings: IngestSettings = IngestSettings(), *,
-           goal: np.ndarray | None = None, recover: bool = False,
-           align_to: Run | None = None) -> Run:
-    """Read a log (``.mcap`` or rosbag2 dir) into a normalized run, optionally DTW-aligned."""
-    from mapcli.logs import read_log
-
-    streams = read_log(path, wrench_topic=settings.wrench_topic, pose_topic=settings.pose_topic,
-                       goal_topic=settings.goal_topic, time_base=settings.time_base,
-                       recover=recover)
-    run = normalize_streams(streams, samples=settings.samples, goal=goal)
-    return align_run(run, align_to) if align_to is not None else run
 
 
 # --- demos --------------------------------------------------------------------
@@ -275,20 +243,6 @@ def _check_name(name: str) -> None:
 
 
 # --- features -----------------------------------------------------------------
-
-
-def prepare_run(path: str | Path, demo: Demo, *, recover: bool = False) -> Run:
-    """A log or npz as a run aligned to ``demo`` (ingested with the demo's settings)."""
-    text = str(path)
-    if text.endswith(".npz"):
-        run = load_run(path)
-        alignment = run.meta.get("alignment") or {}
-        ref_sha = alignment.get("reference", {}).get("sha256")
-        demo_sha = demo.run.meta.get("source", {}).get("sha256")
-        if run.n_steps == demo.run.n_steps and ref_sha is not None and ref_sha == demo_sha:
-            return run
-        return align_run(run, demo.run)
-    return ingest(path, demo.settings, recover=recover, align_to=demo.run)
 
 
 def run_features(demo: Demo, run: Run, kind: str, *, jobs: int | None = None) -> np.ndarray:

@@ -71,8 +71,9 @@ def toy_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="session")
 def toy_model(tmp_path_factory: pytest.TempPathFactory, toy_dataset: Path) -> Path:
     """A model trained on the toy dataset (built once per session; copy before changing)."""
+    from mapcli.ingest import IngestSettings
     from mapcli.labels import read_labels
-    from mapcli.station import IngestSettings, fit_demo, train
+    from mapcli.station import fit_demo, train
 
     model = tmp_path_factory.mktemp("models") / "model"
     settings = IngestSettings(samples=40)

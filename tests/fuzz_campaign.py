@@ -58,8 +58,9 @@ def _alarm(signum: int, frame: Any) -> None:
 
 def build_assessor(folder: Path) -> Any:
     """A toy model trained like ``conftest.toy_model``, loaded for assessment."""
+    from mapcli.ingest import IngestSettings
     from mapcli.labels import read_labels
-    from mapcli.station import IngestSettings, fit_demo, load_assessor, train
+    from mapcli.station import fit_demo, load_assessor, train
 
     dataset = write_dataset(folder / "dataset1")
     model = folder / "model"

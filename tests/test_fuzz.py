@@ -201,7 +201,7 @@ def run_case(path: Path, base: Base, assessor: Any) -> tuple[str, str]:
     Anything but a MapcliError propagates: that is a crash. A CRC-protected log
     read strictly must give exactly the original streams.
     """
-    from mapcli.station import ingest
+    from mapcli.ingest import ingest
 
     with contextlib.suppress(MapcliError):
         inspect_log(path)

@@ -43,7 +43,8 @@ def mapcli(*args: Any, cwd: Path) -> subprocess.CompletedProcess[str]:
 def two_demo_model(tmp_path_factory: pytest.TempPathFactory, toy_model: Path,
                    toy_dataset: Path) -> Path:
     """The toy model plus a second demo: three joblib files."""
-    from mapcli.station import IngestSettings, fit_demo
+    from mapcli.ingest import IngestSettings
+    from mapcli.station import fit_demo
 
     model = tmp_path_factory.mktemp("safety") / "model"
     shutil.copytree(toy_model, model)

@@ -522,7 +522,8 @@ def _empty_dir(ws: Workspace) -> Path:
 
 
 def _stale_demo(ws: Workspace) -> Path:
-    from mapcli.station import IngestSettings, fit_demo
+    from mapcli.ingest import IngestSettings
+    from mapcli.station import fit_demo
 
     model = _model_copy(ws, "stale")
     fit_demo(model, ws.dataset / "rep_01.mcap", settings=IngestSettings(samples=40), jobs=1)
@@ -530,7 +531,8 @@ def _stale_demo(ws: Workspace) -> Path:
 
 
 def _no_classifier(ws: Workspace) -> Path:
-    from mapcli.station import IngestSettings, fit_demo
+    from mapcli.ingest import IngestSettings
+    from mapcli.station import fit_demo
 
     model = ws.root / "models" / "untrained"
     fit_demo(model, ws.dataset / "demo.mcap", settings=IngestSettings(samples=40), jobs=1)
@@ -914,7 +916,7 @@ def write_long_log(path: Path, seconds: int) -> Path:
 
 PEAK_RSS = """
 import resource, sys
-from mapcli.station import IngestSettings, ingest
+from mapcli.ingest import IngestSettings, ingest
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 run = ingest(sys.argv[1], IngestSettings(samples=100))
 after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss

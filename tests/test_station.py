@@ -7,16 +7,14 @@ import pytest
 
 from mapcli.errors import LogError, ModelError, UsageError
 from mapcli.features import DEFAULT_FEATURE_KIND
+from mapcli.ingest import IngestSettings, ingest, prepare_run
 from mapcli.labels import LabelledLog, read_labels
 from mapcli.model_store import read_model
 from mapcli.station import (
     AssessFailure,
-    IngestSettings,
     assess_logs,
     fit_demo,
-    ingest,
     load_assessor,
-    prepare_run,
     train,
 )
 
