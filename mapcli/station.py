@@ -16,11 +16,10 @@ Nothing here prints; every operator-facing problem is a :class:`MapcliError`.
 
 from __future__ import annotations
 
-import os
-import sys
+import functools
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from contextlib import contextmanager, suppress
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -53,6 +52,7 @@ from mapcli.model_store import (
     write_model,
     writer_lock,
 )
+from mapcli.pool import can_fork, forked_map
 from mapcli.runs import (
     Run,
     load_run,
@@ -581,14 +581,9 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
     return Assessor(Path(model_dir), loaded, classifier, kind)
 
 
-# A batch of at least this many logs is spread over worker processes (one per job). On
-# the 2-core build machine a 100-log batch went from 9.8-11.7 to 21.3 parts/s
-# (docs/performance.md, figure 4); for a few logs
-# the workers' start-up (a fork, ~10 ms each) is not worth it, and one log never uses them.
+# A batch of at least this many logs is spread over worker processes (one per job); for
+# a few logs the workers' start-up is not worth it (docs/performance.md, figure 4).
 PARALLEL_MIN_LOGS = 8
-
-_worker_assessor: Assessor | None = None  # set in each worker process by _start_worker
-_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
 def assess_logs(assessor: Assessor, logs: Iterable[str | Path], *, threshold: float = 0.5,
@@ -598,66 +593,24 @@ def assess_logs(assessor: Assessor, logs: Iterable[str | Path], *, threshold: fl
 
     With ``jobs`` >= 2 (default: the number of cores) and at least
     :data:`PARALLEL_MIN_LOGS` logs, the logs are assessed by ``jobs`` forked worker
-    processes that share the already loaded (and verified) model, each fitting
-    with one thread. Results are the same, bit for bit, as assessing one by one
-    (the fits are deterministic whatever the thread count); only ``elapsed_s``
-    differs. Off Linux the logs are assessed one by one.
+    processes (:mod:`mapcli.pool`) that share the already loaded (and verified)
+    model, each fitting with one thread. Results are the same, bit for bit, as
+    assessing one by one (the fits are deterministic whatever the thread count);
+    only ``elapsed_s`` differs. Off Linux the logs are assessed one by one.
     """
     logs = list(logs)
     workers = min(job_count(jobs), len(logs))
-    if workers < 2 or len(logs) < PARALLEL_MIN_LOGS or not _can_fork():
+    if workers < 2 or len(logs) < PARALLEL_MIN_LOGS or not can_fork():
         for log in logs:
-            yield _assess_or_fail(assessor, log, threshold, jobs, recover)
+            yield _assess_or_fail(assessor, log, threshold=threshold, jobs=jobs, recover=recover)
         return
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    context = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context,
-                             initializer=_start_worker,
-                             initargs=(assessor, os.getpid())) as pool:
-        futures = [pool.submit(_assess_in_worker, log, threshold, recover) for log in logs]
-        try:
-            for future in futures:
-                yield future.result()
-        finally:
-            for future in futures:
-                future.cancel()
+    yield from forked_map(functools.partial(_assess_or_fail, assessor, threshold=threshold,
+                                            jobs=1, recover=recover), logs, workers)
 
 
-def _assess_or_fail(assessor: Assessor, log: str | Path, threshold: float, jobs: int | None,
+def _assess_or_fail(assessor: Assessor, log: str | Path, *, threshold: float, jobs: int | None,
                     recover: bool) -> Assessment | AssessFailure:
     try:
         return assessor.assess(log, threshold=threshold, jobs=jobs, recover=recover)
     except MapcliError as exc:
         return AssessFailure(str(log), str(exc))
-
-
-def _can_fork() -> bool:
-    """Linux only: fork is unsafe with macOS system libraries, and the workers rely on
-    ``PR_SET_PDEATHSIG`` to die with a killed parent."""
-    import multiprocessing
-
-    return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
-
-
-def _start_worker(assessor: Assessor, parent: int) -> None:
-    """Worker set-up: keep the model; the parent handles Ctrl-C (and stops the workers);
-    die with the parent, so a station script's timeout that kills mapcli leaves no
-    orphaned workers behind (Linux ``PR_SET_PDEATHSIG``)."""
-    import ctypes
-    import signal
-
-    global _worker_assessor
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    with suppress(OSError, AttributeError):  # a libc without prctl: nothing to arm
-        ctypes.CDLL(None).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
-    if os.getppid() != parent:  # the parent died before prctl took effect
-        os._exit(1)
-    _worker_assessor = assessor
-
-
-def _assess_in_worker(log: str | Path, threshold: float,
-                      recover: bool) -> Assessment | AssessFailure:
-    assert _worker_assessor is not None, "worker not started by assess_logs"
-    return _assess_or_fail(_worker_assessor, log, threshold, 1, recover)
