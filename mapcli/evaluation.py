@@ -28,14 +28,15 @@ from typing import Any
 
 import numpy as np
 
-from mapcli import __version__
+from mapcli import __version__, validation
 from mapcli.baselines import DtwNearestNeighbour, EnvelopeCheck
 from mapcli.errors import LabelsError, UsageError
 from mapcli.features import FEATURE_KINDS, similarity_features
 from mapcli.ingest import IngestSettings, ingest
 from mapcli.labels import SUCCESS, read_labels
 from mapcli.runs import Run
-from mapcli.station import Demo, confusion
+from mapcli.station import Demo
+from mapcli.validation import confusion
 from mapcli.wrench_models import InputScaling, fit_wrench_model
 
 PROTOCOLS = ("states", "demos", "loo")
@@ -174,14 +175,6 @@ class Score:
                 "confusion": self.confusion.tolist(), "n": self.n}
 
 
-def _nb_predict(train_x: np.ndarray, train_y: Sequence[str], test_x: np.ndarray) -> np.ndarray:
-    from mapcli.classifier import fit_naive_bayes
-
-    if len(set(train_y)) < 2:
-        return np.full(len(test_x), 1.0 if train_y[0] == SUCCESS else 0.0)
-    return fit_naive_bayes(train_x, list(train_y)).p_success(test_x)
-
-
 def _baseline_predict(method: str, train_w: np.ndarray, train_y: Sequence[str],
                       test_w: np.ndarray) -> np.ndarray:
     if method == "envelope":
@@ -191,27 +184,12 @@ def _baseline_predict(method: str, train_w: np.ndarray, train_y: Sequence[str],
     return DtwNearestNeighbour.fit(train_w, train_y).predict(test_w).astype(float)
 
 
-def _folds(n: int, folds: int | None) -> list[np.ndarray]:
-    if folds is None or folds >= n:
-        return [np.array([i]) for i in range(n)]
-    return [np.arange(n)[i::folds] for i in range(folds)]
-
-
 def cross_validate(data: FeaturizedDataset, method: str, folds: int | None = None) -> np.ndarray:
     """Held-out p(success) (or pass 1/0 for baselines) of each run. (n,)"""
-    labels = list(data.labels)
-    n = len(labels)
-    out = np.empty(n)
-    for test in _folds(n, folds):
-        train = np.setdiff1d(np.arange(n), test)
-        train_y = [labels[i] for i in train]
-        if method in FEATURE_KINDS:
-            x = data.features[method]
-            out[test] = _nb_predict(x[train], train_y, x[test])
-        else:
-            out[test] = _baseline_predict(method, data.wrenches[train], train_y,
-                                          data.wrenches[test])
-    return out
+    if method in FEATURE_KINDS:
+        return validation.cross_validate(data.features[method], data.labels, folds)
+    return validation.cross_validate(data.wrenches, data.labels, folds,
+                                     functools.partial(_baseline_predict, method))
 
 
 def _score(task: str, protocol: str, dataset: str, method: str, labels: Sequence[str],
@@ -245,7 +223,7 @@ def evaluate(data: Sequence[FeaturizedDataset], *, protocols: Sequence[str] = PR
                     others = [o for o in group if o is not d]
                     labels = [label for o in others for label in o.labels]
                     if method in FEATURE_KINDS:
-                        p = _nb_predict(d.features[method], d.labels,
+                        p = validation.nb_predict(d.features[method], d.labels,
                                         np.vstack([o.features[method] for o in others]))
                     else:
                         p = _baseline_predict(method, d.wrenches, d.labels,

@@ -59,6 +59,7 @@ from mapcli.runs import (
     run_from_bytes,
     run_to_bytes,
 )
+from mapcli.validation import confusion, leave_one_out
 from mapcli.wrench_models import (
     AXES,
     AxisGP,
@@ -323,30 +324,6 @@ def _display_path(path: Path) -> str:
         return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
     except ValueError:
         return str(path)
-
-
-def leave_one_out(features: np.ndarray, labels: Sequence[str]) -> np.ndarray:
-    """p(success) of each example from a classifier trained on all the others. (n,)"""
-    from mapcli.classifier import fit_naive_bayes
-
-    labels = list(labels)
-    out = np.full(len(labels), np.nan)
-    for i in range(len(labels)):
-        keep = [j for j in range(len(labels)) if j != i]
-        rest = [labels[j] for j in keep]
-        if len(set(rest)) < 2:
-            out[i] = 1.0 if rest[0] == SUCCESS else 0.0
-            continue
-        out[i] = fit_naive_bayes(features[keep], rest).p_success(features[i : i + 1])[0]
-    return out
-
-
-def confusion(labels: Sequence[str], p_success: np.ndarray, threshold: float = 0.5) -> np.ndarray:
-    """(2, 2) counts: rows actual success/failure, columns predicted success/failure."""
-    actual = np.array([label == SUCCESS for label in labels])
-    predicted = p_success >= threshold
-    return np.array([[np.sum(actual & predicted), np.sum(actual & ~predicted)],
-                     [np.sum(~actual & predicted), np.sum(~actual & ~predicted)]])
 
 
 MIN_RUNS_PER_CLASS = 2
