@@ -43,7 +43,7 @@ import tempfile
 import time
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -98,6 +98,140 @@ def load_joblib(data: bytes, path: str | os.PathLike[str] | None = None) -> Any:
                               ) from None
 
 
+_DAMAGED_HINT = "re-create the model with `mapcli fit-demo` and `mapcli train`"
+
+
+@dataclass(frozen=True)
+class DemoEntry:
+    """A fitted demo as the manifest lists it (what ``mapcli info`` shows without unpickling).
+
+    Attributes:
+        run, wrench_model: its files, relative to the model directory.
+        source: the demo log's provenance (``path``, ``sha256``...) as its run recorded it.
+        ingest: the ingest settings (``samples``, ``time_base``, topics) as a dict.
+        scaling: the GP input scaling (``t_scale``, ``x_scale``) as a dict.
+        axes: the live (modelled) axes; None: all six (the key is then not written,
+            so six-axis entries stay as they always were).
+    """
+
+    run: str
+    wrench_model: str
+    source: Mapping[str, Any]
+    goal_source: str | None
+    ingest: Mapping[str, Any]
+    n_steps: int
+    scaling: Mapping[str, float]
+    kernel: str
+    fitted: str
+    axes: tuple[str, ...] | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        data: dict[str, Any] = {
+            "run": self.run, "wrench_model": self.wrench_model, "source": dict(self.source),
+            "goal_source": self.goal_source, "ingest": dict(self.ingest),
+            "n_steps": self.n_steps, "scaling": dict(self.scaling), "kernel": self.kernel,
+            "fitted": self.fitted,
+        }
+        if self.axes is not None:
+            data["axes"] = list(self.axes)
+        return data
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> DemoEntry:
+        axes = data.get("axes")
+        if axes is not None and (not isinstance(axes, list)
+                                 or not all(isinstance(a, str) for a in axes)):
+            raise ValueError(f"the demo's axes are {axes!r}")
+        return cls(run=str(data["run"]), wrench_model=str(data["wrench_model"]),
+                   source=dict(data.get("source") or {}), goal_source=data.get("goal_source"),
+                   ingest=dict(data.get("ingest") or {}), n_steps=int(data["n_steps"]),
+                   scaling=dict(data.get("scaling") or {}), kernel=str(data.get("kernel")),
+                   fitted=str(data.get("fitted")),
+                   axes=None if axes is None else tuple(axes))
+
+
+@dataclass(frozen=True)
+class ClassifierEntry:
+    """The trained classifier as the manifest lists it.
+
+    Attributes:
+        trained_against: demo name -> sha256 of the wrench model it was trained on
+            (a demo re-fitted since makes the classifier stale).
+    """
+
+    file: str
+    feature_kind: str
+    default_demo: str
+    trained_against: Mapping[str, str]
+    n_success: int
+    n_failure: int
+    loo_accuracy: float
+    trained: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"file": self.file, "feature_kind": self.feature_kind,
+                "default_demo": self.default_demo, "trained_against": dict(self.trained_against),
+                "n_success": self.n_success, "n_failure": self.n_failure,
+                "loo_accuracy": self.loo_accuracy, "trained": self.trained}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> ClassifierEntry:
+        trained = data.get("trained_against") or {}
+        if not isinstance(trained, dict):
+            raise ValueError("trained_against is not a mapping")
+        return cls(file=str(data.get("file", CLASSIFIER_FILE)),
+                   feature_kind=str(data["feature_kind"]),
+                   default_demo=str(data.get("default_demo", "default")),
+                   trained_against={str(k): str(v) for k, v in trained.items()},
+                   n_success=int(data["n_success"]), n_failure=int(data["n_failure"]),
+                   loo_accuracy=float(data.get("loo_accuracy", float("nan"))),
+                   trained=str(data.get("trained")))
+
+
+@dataclass(frozen=True)
+class Manifest:
+    """manifest.json as a record; dicts only at the JSON boundary (:meth:`to_dict`).
+
+    Attributes:
+        ingest: the last fitted demo's ingest settings as a dict (None before any).
+        files: relative path -> sha256, filled in by :func:`write_model`.
+    """
+
+    mapcli_version: str = __version__
+    created: str | None = None
+    updated: str | None = None
+    ingest: Mapping[str, Any] | None = None
+    demos: Mapping[str, DemoEntry] = field(default_factory=dict)
+    classifier: ClassifierEntry | None = None
+    files: Mapping[str, str] = field(default_factory=dict)
+    format_version: int = MODEL_FORMAT_VERSION
+
+    def to_dict(self) -> dict[str, Any]:
+        data: dict[str, Any] = {
+            "format": MODEL_FORMAT, "format_version": self.format_version,
+            "mapcli_version": self.mapcli_version, "created": self.created,
+            "ingest": None if self.ingest is None else dict(self.ingest),
+            "demos": {name: entry.to_dict() for name, entry in self.demos.items()},
+            "classifier": None if self.classifier is None else self.classifier.to_dict(),
+            "files": dict(self.files),
+        }
+        if self.updated is not None:
+            data["updated"] = self.updated
+        return data
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Manifest:
+        """Raises: ValueError, KeyError, TypeError: a malformed entry."""
+        classifier = data.get("classifier")
+        return cls(
+            mapcli_version=str(data.get("mapcli_version")), created=data.get("created"),
+            updated=data.get("updated"), ingest=data.get("ingest"),
+            demos={str(name): DemoEntry.from_dict(entry)
+                   for name, entry in data.get("demos", {}).items()},
+            classifier=None if classifier is None else ClassifierEntry.from_dict(classifier),
+            files=dict(data["files"]), format_version=int(data["format_version"]))
+
+
 @dataclass(frozen=True)
 class ModelSnapshot:
     """A whole model directory, read consistently into memory.
@@ -109,29 +243,20 @@ class ModelSnapshot:
     """
 
     path: Path
-    manifest: Mapping[str, Any]
+    manifest: Manifest
     files: Mapping[str, bytes]
 
     @property
-    def demos(self) -> Mapping[str, Any]:
-        return self.manifest.get("demos", {})
+    def demos(self) -> Mapping[str, DemoEntry]:
+        return self.manifest.demos
 
     @property
-    def classifier(self) -> Mapping[str, Any] | None:
-        return self.manifest.get("classifier")
+    def classifier(self) -> ClassifierEntry | None:
+        return self.manifest.classifier
 
 
-def new_manifest() -> dict[str, Any]:
-    return {
-        "format": MODEL_FORMAT,
-        "format_version": MODEL_FORMAT_VERSION,
-        "mapcli_version": __version__,
-        "created": None,
-        "ingest": None,
-        "demos": {},
-        "classifier": None,
-        "files": {},
-    }
+def new_manifest() -> Manifest:
+    return Manifest()
 
 
 def utc_now() -> str:
@@ -218,7 +343,7 @@ def _read_once(directory: Path) -> ModelSnapshot:
                     path=directory, hint="create it with `mapcli fit-demo`") from None
             manifest = _parse_manifest(manifest_bytes, directory)
             files: dict[str, bytes] = {}
-            for rel, digest in manifest["files"].items():
+            for rel, digest in manifest.files.items():
                 try:
                     data = _read_at(dir_fd, rel, directory)
                 except FileNotFoundError:
@@ -252,7 +377,7 @@ def _read_at(dir_fd: int, rel: str, directory: Path) -> bytes:
                               "`mapcli fit-demo` and `mapcli train`") from None
 
 
-def _parse_manifest(data: bytes, directory: Path) -> dict[str, Any]:
+def _parse_manifest(data: bytes, directory: Path) -> Manifest:
     try:
         manifest = json.loads(data)
     except ValueError:
@@ -284,7 +409,11 @@ def _parse_manifest(data: bytes, directory: Path) -> dict[str, Any]:
     ):
         raise ModelError("manifest.json has no valid file list", path=directory,
                          hint="re-create the model with `mapcli fit-demo`")
-    return manifest
+    try:
+        return Manifest.from_dict(manifest)
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ModelError(f"manifest.json has a malformed entry ({exc})", path=directory,
+                         hint=_DAMAGED_HINT) from None
 
 
 def _safe_rel(rel: str) -> bool:
@@ -323,13 +452,13 @@ def _remove_leftovers(directory: Path) -> None:
         shutil.rmtree(entry, ignore_errors=True)
 
 
-def write_model(directory: Path, manifest: Mapping[str, Any], files: Mapping[str, bytes]) -> None:
+def write_model(directory: Path, manifest: Manifest, files: Mapping[str, bytes]) -> None:
     """Replace the model directory atomically with ``files`` plus a manifest.
 
-    The caller holds :func:`writer_lock`. ``manifest["files"]`` is filled in here.
+    The caller holds :func:`writer_lock`. The manifest's ``files`` are filled in here.
     """
-    full_manifest = dict(manifest)
-    full_manifest["files"] = {rel: sha256_bytes(data) for rel, data in sorted(files.items())}
+    hashes = {rel: sha256_bytes(data) for rel, data in sorted(files.items())}
+    full_manifest = replace(manifest, files=hashes).to_dict()
     manifest_bytes = (json.dumps(full_manifest, indent=2, sort_keys=True) + "\n").encode()
     staging = Path(tempfile.mkdtemp(prefix=f"{_TMP_PREFIX}{directory.name}-",
                                     dir=directory.parent))

@@ -111,48 +111,42 @@ def _settings_text(ingest: Any) -> str:
 def model_info(console: Any, snapshot: Any, this_version: str = "") -> None:
     """What a model directory holds, from its manifest alone (nothing is unpickled)."""
     m = snapshot.manifest
-    made_by = m.get("mapcli_version")
+    made_by = m.mapcli_version
     note = f" (this is mapcli {this_version})" if this_version and this_version != made_by else ""
     console.print(f"[bold]mapcli model[/bold] {snapshot.path}")
-    console.print(f"  made by      mapcli {made_by}{note}, model format {m['format_version']}")
-    console.print(f"  created      {m.get('created')}")
-    console.print(f"  updated      {m.get('updated')}")
-    demos = m.get("demos", {})
-    files = m.get("files", {})
-    c = snapshot.classifier
-    trained_against = dict(c.get("trained_against", {})) if c else {}
-    if not demos:
+    console.print(f"  made by      mapcli {made_by}{note}, model format {m.format_version}")
+    console.print(f"  created      {m.created}")
+    console.print(f"  updated      {m.updated}")
+    c = m.classifier
+    trained_against = dict(c.trained_against) if c else {}
+    if not m.demos:
         console.print("[bold]demos[/bold]: none yet (run `mapcli fit-demo`)")
-    for name, demo in sorted(demos.items()):
-        source = demo.get("source", {})
-        scaling = demo.get("scaling") or {}
+    for name, demo in sorted(m.demos.items()):
         if name not in trained_against:
             state = "not trained against"
-        elif trained_against[name] == files.get(demo.get("wrench_model")):
+        elif trained_against[name] == m.files.get(demo.wrench_model):
             state = "trained against it"
         else:
             state = "[bold red]STALE: re-fitted after training; run `mapcli train`[/]"
         console.print(f"[bold]demo {name}[/bold]")
-        console.print(f"  source       {source.get('path')} (sha256 "
-                      f"{str(source.get('sha256'))[:12]}…)")
-        console.print(f"  steps        {demo.get('n_steps')}, goal from {demo.get('goal_source')}")
-        axes = demo.get("axes", AXES)
-        ok = isinstance(axes, list | tuple) and all(isinstance(a, str) for a in axes)
-        console.print(f"  axes         {axes_text(axes) if ok else f'damaged entry {axes!r}'}")
-        console.print(f"  input scales t / {scaling.get('t_scale', float('nan')):.4g} s, "
-                      f"x / {scaling.get('x_scale', float('nan')):.4g} m")
-        console.print(f"  ingest       {_settings_text(demo.get('ingest'))}")
-        console.print(f"  fitted       {demo.get('fitted')}")
+        console.print(f"  source       {demo.source.get('path')} (sha256 "
+                      f"{str(demo.source.get('sha256'))[:12]}…)")
+        console.print(f"  steps        {demo.n_steps}, goal from {demo.goal_source}")
+        console.print(f"  axes         {axes_text(demo.axes or AXES)}")
+        console.print(f"  input scales t / {demo.scaling.get('t_scale', float('nan')):.4g} s, "
+                      f"x / {demo.scaling.get('x_scale', float('nan')):.4g} m")
+        console.print(f"  ingest       {_settings_text(demo.ingest)}")
+        console.print(f"  fitted       {demo.fitted}")
         console.print(f"  classifier   {state}")
     if not c:
         console.print("[bold]classifier[/bold]: none yet (run `mapcli train`)")
         return
     console.print("[bold]classifier[/bold]")
-    console.print(f"  features {c['feature_kind']}, default demo {c['default_demo']}")
-    console.print(f"  training {c['n_success'] + c['n_failure']} runs: {c['n_success']} "
-                  f"successes + {c['n_failure']} failures")
-    console.print(f"  accuracy {c.get('loo_accuracy', float('nan')):.1%} leave-one-out")
-    console.print(f"  trained  {c['trained']} against "
+    console.print(f"  features {c.feature_kind}, default demo {c.default_demo}")
+    console.print(f"  training {c.n_success + c.n_failure} runs: {c.n_success} "
+                  f"successes + {c.n_failure} failures")
+    console.print(f"  accuracy {c.loo_accuracy:.1%} leave-one-out")
+    console.print(f"  trained  {c.trained} against "
                   f"{', '.join(sorted(trained_against)) or '-'}")
 
 

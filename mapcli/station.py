@@ -20,7 +20,7 @@ import functools
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +41,8 @@ from mapcli.ingest import IngestSettings, ingest, prepare_run
 from mapcli.labels import FAILURE, SUCCESS, LabelledLog
 from mapcli.model_store import (
     CLASSIFIER_FILE,
+    ClassifierEntry,
+    DemoEntry,
     ModelSnapshot,
     demo_files,
     dump_joblib,
@@ -139,14 +141,6 @@ def _wrench_model_from_payload(payload: Mapping[str, Any], run: Run,
     return WrenchModel(scaling=scaling, inputs=inputs, wrench=wrench, axes=axes)
 
 
-def _manifest_axes(entry: Mapping[str, Any]) -> tuple[str, ...]:
-    """A demo's live axes from its manifest entry; no ``axes`` key means all six."""
-    axes = entry.get("axes", AXES)
-    if not isinstance(axes, list | tuple) or not all(isinstance(a, str) for a in axes):
-        raise ModelError(f"manifest.json lists the demo's axes as {axes!r}")
-    return tuple(axes)
-
-
 def load_demo(snapshot: ModelSnapshot, name: str) -> Demo:
     """Rebuild a stored demo (its run and fitted GPs) without refitting."""
     if name not in snapshot.demos:
@@ -158,12 +152,11 @@ def load_demo(snapshot: ModelSnapshot, name: str) -> Demo:
         run = run_from_bytes(snapshot.files[run_rel], snapshot.path / run_rel)
         payload = load_joblib(snapshot.files[model_rel], snapshot.path / model_rel)
         try:
-            model = _wrench_model_from_payload(payload, run,
-                                               _manifest_axes(snapshot.demos[name]))
+            model = _wrench_model_from_payload(payload, run, snapshot.demos[name].axes or AXES)
         except ModelError as exc:
             raise ModelError(f"demo {name!r} is damaged: {exc.message}", path=snapshot.path,
                              hint="re-fit it with `mapcli fit-demo`") from None
-        settings = IngestSettings.from_dict(snapshot.demos[name].get("ingest") or {})
+        settings = IngestSettings.from_dict(snapshot.demos[name].ingest)
     except MapcliError:
         raise
     except Exception as exc:  # a hash-valid but unloadable file: written by another tool
@@ -206,32 +199,20 @@ def fit_demo(model_dir: str | Path, source: str | Path, *, name: str = "default"
     with writer_lock(directory):
         existing = _read_existing(directory)  # again: another writer may have swapped it
         files = dict(existing.files) if existing else {}
-        manifest = dict(existing.manifest) if existing else new_manifest()
+        manifest = existing.manifest if existing else new_manifest()
         run_rel, model_rel = demo_files(name)
         files[run_rel] = run_to_bytes(run)
         files[model_rel] = dump_joblib(_wrench_model_payload(model))
         now = utc_now()
-        manifest["created"] = manifest.get("created") or now
-        manifest["updated"] = now
-        manifest["mapcli_version"] = __version__
-        manifest["ingest"] = asdict(settings)
-        demos = dict(manifest.get("demos", {}))
-        demos[name] = {
-            "run": run_rel,
-            "wrench_model": model_rel,
-            "source": dict(run.meta.get("source", {})),
-            "goal_source": run.meta.get("goal", {}).get("source"),
-            "ingest": asdict(settings),
-            "n_steps": run.n_steps,
-            "scaling": asdict(scaling),
-            "kernel": KERNEL,
-            "fitted": now,
-        }
-        if live != AXES:  # only then: six-axis entries stay as they always were
-            demos[name]["axes"] = list(live)
-        manifest["demos"] = demos
-        classifier = manifest.get("classifier")
-        stale = bool(classifier and name in classifier.get("trained_against", {}))
+        entry = DemoEntry(
+            run=run_rel, wrench_model=model_rel, source=dict(run.meta.get("source", {})),
+            goal_source=run.meta.get("goal", {}).get("source"), ingest=asdict(settings),
+            n_steps=run.n_steps, scaling=asdict(scaling), kernel=KERNEL, fitted=now,
+            axes=live if live != AXES else None)  # six-axis entries stay as they always were
+        manifest = replace(manifest, created=manifest.created or now, updated=now,
+                           mapcli_version=__version__, ingest=asdict(settings),
+                           demos={**manifest.demos, name: entry})
+        stale = bool(manifest.classifier and name in manifest.classifier.trained_against)
         write_model(directory, manifest, files)
     return DemoFit(name, directory, str(source), run.n_steps, scaling, model.axes,
                    run.warnings, stale, time.perf_counter() - started,
@@ -393,19 +374,14 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
         }
         files = dict(snapshot.files)
         files[CLASSIFIER_FILE] = dump_joblib(classifier_payload)
-        manifest = dict(snapshot.manifest)
         now = utc_now()
-        manifest["updated"] = now
-        manifest["classifier"] = {
-            "file": CLASSIFIER_FILE,
-            "feature_kind": kind,
-            "default_demo": demo,
-            "trained_against": {name: d.fingerprint for name, d in sorted(demos.items())},
-            "n_success": labels.count(SUCCESS),
-            "n_failure": labels.count(FAILURE),
-            "loo_accuracy": float(np.mean((loo >= 0.5) == (np.array(labels) == SUCCESS))),
-            "trained": now,
-        }
+        classifier = ClassifierEntry(
+            file=CLASSIFIER_FILE, feature_kind=kind, default_demo=demo,
+            trained_against={name: d.fingerprint for name, d in sorted(demos.items())},
+            n_success=labels.count(SUCCESS), n_failure=labels.count(FAILURE),
+            loo_accuracy=float(np.mean((loo >= 0.5) == (np.array(labels) == SUCCESS))),
+            trained=now)
+        manifest = replace(snapshot.manifest, updated=now, classifier=classifier)
         write_model(directory, manifest, files)
     actual = np.array(labels) == SUCCESS
     return TrainSummary(
@@ -519,13 +495,10 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
     if not entry:
         raise ModelError("model has no classifier yet", path=snapshot.path,
                          hint="run `mapcli train` first")
-    name = demo or str(entry.get("default_demo", "default"))
+    name = demo or entry.default_demo
     loaded = load_demo(snapshot, name)
-    trained = entry.get("trained_against") or {}
+    trained = entry.trained_against
     retrain = "retrain: run `mapcli train` again"
-    if not isinstance(trained, dict):
-        raise ModelError("manifest.json has a malformed classifier entry", path=snapshot.path,
-                         hint=retrain)
     if name in trained and trained[name] != loaded.fingerprint:
         raise ModelError(f"demo {name!r} was re-fitted after the classifier was trained",
                          path=snapshot.path, hint=retrain)
@@ -543,9 +516,9 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
         raise ModelError(f"the classifier was trained on features of unknown kind {kind!r} "
                          f"(this mapcli computes {', '.join(FEATURE_KINDS)})",
                          path=snapshot.path, hint=retrain)
-    if kind != entry.get("feature_kind"):
+    if kind != entry.feature_kind:
         raise ModelError(f"the classifier was trained on {kind!r} features but the manifest "
-                         f"says {entry.get('feature_kind')!r}", path=snapshot.path, hint=retrain)
+                         f"says {entry.feature_kind!r}", path=snapshot.path, hint=retrain)
     if classifier.theta.shape[1] != len(axes):
         raise ModelError(f"the classifier was trained on {classifier.theta.shape[1]} features "
                          f"per run, this mapcli computes {len(axes)}"

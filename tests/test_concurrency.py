@@ -265,7 +265,7 @@ while time.monotonic() < end and not os.path.exists(stop):
     reads += 1
     digest = model_store.sha256_bytes(snapshot.files["classifier.joblib"])
     name = allowed.get(digest)
-    kind = snapshot.manifest["classifier"]["feature_kind"]
+    kind = snapshot.manifest.classifier.feature_kind
     if name is None or kind != ("predictive" if name == "A" else "paper"):
         bad.append(f"classifier {digest[:12]} with kind {kind}")
     seen[name] = seen.get(name, 0) + 1

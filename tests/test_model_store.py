@@ -1,5 +1,6 @@
 """The model directory: hashes, versions, atomic replacement and the writers' lock."""
 
+import dataclasses
 import json
 
 import pytest
@@ -10,9 +11,7 @@ from mapcli.model_store import read_model, write_model, writer_lock
 
 
 def manifest(**extra):
-    m = model_store.new_manifest()
-    m.update(extra)
-    return m
+    return dataclasses.replace(model_store.new_manifest(), **extra)
 
 
 def make(tmp_path, files=None, **extra):
@@ -26,7 +25,7 @@ def test_round_trip(tmp_path):
     directory = make(tmp_path)
     snap = read_model(directory)
     assert snap.files == {"a.bin": b"A", "d/b.bin": b"B"}
-    assert snap.manifest["files"]["a.bin"] == model_store.sha256_bytes(b"A")
+    assert snap.manifest.files["a.bin"] == model_store.sha256_bytes(b"A")
 
 
 def test_replacement_keeps_no_staging_dirs(tmp_path):

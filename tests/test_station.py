@@ -40,10 +40,10 @@ def test_assess_separates_toy_successes_from_failures(toy_model, toy_dataset):
 def test_manifest_records_settings_demos_and_hashes(toy_model):
     snap = read_model(toy_model)
     m = snap.manifest
-    assert m["demos"]["default"]["ingest"]["samples"] == 40
-    assert m["classifier"]["feature_kind"] == "predictive"
-    assert m["classifier"]["n_success"] == 4 and m["classifier"]["n_failure"] == 4
-    assert set(m["files"]) == {"classifier.joblib", "demos/default/run.npz",
+    assert m.demos["default"].ingest["samples"] == 40
+    assert m.classifier is not None and m.classifier.feature_kind == "predictive"
+    assert m.classifier.n_success == 4 and m.classifier.n_failure == 4
+    assert set(m.files) == {"classifier.joblib", "demos/default/run.npz",
                                "demos/default/wrench_model.joblib"}
 
 
