@@ -21,12 +21,12 @@ a short loop over anti-diagonals, and owning it avoids a compiled dependency
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from mapcli import geometry
-from mapcli.runs import Run, with_meta
+from mapcli.runs import Alignment, Run
 
 
 @dataclass(frozen=True)
@@ -122,7 +122,7 @@ def align_run(run: Run, reference: Run) -> Run:
     """Express ``run`` on ``reference``'s time steps via DTW on goal-relative position.
 
     Returns:
-        A run with ``reference.n_steps`` steps and ``meta["alignment"]`` recording the
+        A run with ``reference.n_steps`` steps and ``meta.alignment`` recording the
         reference's source, the DTW cost and the run's own duration.
     """
     warp = dtw(reference.position, run.position)
@@ -144,16 +144,8 @@ def align_run(run: Run, reference: Run) -> Run:
         wrench=step_means(run.wrench),
         meta=run.meta,
     )
-    return with_meta(
-        aligned,
-        alignment={
-            "reference": dict(reference.meta.get("source", {})),
-            "channels": ["position"],
-            "step_pattern": "symmetric1",
-            "dtw_cost_m": warp.cost,
-            "dtw_mean_cost_m": warp.mean_cost,
-            "path_length": len(warp.path),
-            "own_duration_s": float(run.t[-1] - run.t[0]) + float(run.t[1] - run.t[0]),
-            "own_steps": run.n_steps,
-        },
-    )
+    return replace(aligned, meta=replace(run.meta, alignment=Alignment(
+        reference=reference.meta.source, channels=("position",), step_pattern="symmetric1",
+        dtw_cost_m=warp.cost, dtw_mean_cost_m=warp.mean_cost, path_length=len(warp.path),
+        own_duration_s=float(run.t[-1] - run.t[0]) + float(run.t[1] - run.t[0]),
+        own_steps=run.n_steps)))

@@ -284,7 +284,7 @@ def ingest(
             for warning in run.warnings:
                 _info(f"Warning: {log}: {warning}")
             _info(f"{log} -> {target} ({run.n_steps} steps, goal from "
-                  f"{run.meta['goal']['source']})")
+                  f"{run.meta.goal.source if run.meta.goal else '-'})")
     except MapcliError as error:
         _fail(error)
 

@@ -66,9 +66,9 @@ def prepare_run(path: str | Path, demo: Reference, *, recover: bool = False) -> 
     text = str(path)
     if text.endswith(".npz"):
         run = load_run(path)
-        alignment = run.meta.get("alignment") or {}
-        ref_sha = alignment.get("reference", {}).get("sha256")
-        demo_sha = demo.run.meta.get("source", {}).get("sha256")
+        alignment = run.meta.alignment
+        ref_sha = alignment.reference.sha256 if alignment is not None else None
+        demo_sha = demo.run.meta.source.sha256
         if run.n_steps == demo.run.n_steps and ref_sha is not None and ref_sha == demo_sha:
             return run
         return align_run(run, demo.run)

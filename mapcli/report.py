@@ -233,8 +233,7 @@ def assessment_view(assessor: Any, assessment: Any, *, threshold: float, recover
 
     demo = assessor.demo
     run = prepare_run(assessment.log, demo, recover=recover)
-    alignment = run.meta.get("alignment") or {}
-    cost = alignment.get("dtw_mean_cost_m")
+    cost = run.meta.alignment.dtw_mean_cost_m if run.meta.alignment is not None else None
     wrench = np.asarray(run.wrench)
     return AssessView(
         assessment=assessment, threshold=threshold,

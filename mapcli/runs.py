@@ -22,7 +22,7 @@ import os
 import tempfile
 import zipfile
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +45,95 @@ MAX_GAP_FRACTION = 0.5
 
 
 @dataclass(frozen=True)
+class Source:
+    """The log a run came from: its path as given and the sha256 of its bytes."""
+
+    path: str = ""
+    sha256: str | None = None
+
+
+@dataclass(frozen=True)
+class StreamInfo:
+    """One stream used for a run: its topic and type, message counts (all / in the
+    run's window) and mean rate in Hz."""
+
+    topic: str
+    type: str
+    encoding: str
+    raw_count: int
+    count: int
+    rate_hz: float
+
+
+@dataclass(frozen=True)
+class Topics:
+    wrench: StreamInfo
+    pose: StreamInfo
+    goal: str | None = None
+
+
+@dataclass(frozen=True)
+class Goal:
+    """The goal pose (x y z qx qy qz qw) and where it came from (``flag``, ``topic``,
+    ``metadata`` or ``final_pose``)."""
+
+    pose: tuple[float, ...]
+    source: str
+
+
+@dataclass(frozen=True)
+class Alignment:
+    """How a run was DTW-aligned onto a reference run (:func:`mapcli.alignment.align_run`)."""
+
+    reference: Source
+    channels: tuple[str, ...]
+    step_pattern: str
+    dtw_cost_m: float
+    dtw_mean_cost_m: float
+    path_length: int
+    own_duration_s: float
+    own_steps: int
+
+
+@dataclass(frozen=True)
+class RunMeta:
+    """A run's provenance. Stored as JSON in the npz (:meth:`to_dict` / :meth:`from_dict`:
+    the same keys and values, so the file's bytes stay as they were)."""
+
+    source: Source = Source()
+    topics: Topics | None = None
+    time_base: str | None = None
+    window_ns: tuple[int, int] = (0, 0)
+    samples: int = 0
+    goal: Goal | None = None
+    alignment: Alignment | None = None
+    recovered: bool = False
+    warnings: tuple[str, ...] = ()
+    format_version: int = RUN_FORMAT_VERSION
+    mapcli_version: str = __version__
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)  # tuples become JSON lists, as the lists they were
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> RunMeta:
+        """Raises: KeyError, TypeError, ValueError: a malformed record."""
+        topics, goal, alignment = data["topics"], data["goal"], data["alignment"]
+        return cls(
+            source=Source(**data["source"]),
+            topics=None if topics is None else Topics(
+                StreamInfo(**topics["wrench"]), StreamInfo(**topics["pose"]), topics["goal"]),
+            time_base=data["time_base"], window_ns=tuple(data["window_ns"]),
+            samples=data["samples"],
+            goal=None if goal is None else Goal(tuple(goal["pose"]), goal["source"]),
+            alignment=None if alignment is None else Alignment(**{
+                **alignment, "reference": Source(**alignment["reference"]),
+                "channels": tuple(alignment["channels"])}),
+            recovered=data["recovered"], warnings=tuple(data["warnings"]),
+            format_version=data["format_version"], mapcli_version=data["mapcli_version"])
+
+
+@dataclass(frozen=True)
 class Run:
     """One normalized run.
 
@@ -53,14 +142,14 @@ class Run:
         position: (N, 3) goal-relative position, metres.
         orientation: (N, 4) goal-relative orientation, x y z w, unit, w >= 0.
         wrench: (N, 6) Fx Fy Fz Tx Ty Tz, N and N·m, sensor frame.
-        meta: JSON-serialisable provenance (source, topics, goal, warnings...).
+        meta: provenance (source, topics, goal, alignment, warnings...).
     """
 
     t: np.ndarray
     position: np.ndarray
     orientation: np.ndarray
     wrench: np.ndarray
-    meta: Mapping[str, Any] = field(default_factory=dict)
+    meta: RunMeta = RunMeta()
 
     @property
     def n_steps(self) -> int:
@@ -68,7 +157,7 @@ class Run:
 
     @property
     def warnings(self) -> tuple[str, ...]:
-        return tuple(self.meta.get("warnings", ()))
+        return self.meta.warnings
 
 
 def parse_goal(text: str) -> np.ndarray:
@@ -214,23 +303,13 @@ def normalize_streams(streams: Any, *, samples: int = DEFAULT_SAMPLES,
     orientation = geometry.slerp(tp, pose.values[:, 3:7], centres)
     rel_position, rel_orientation = to_goal_frame(position, orientation, goal_pose)
 
-    meta: dict[str, Any] = {
-        "format_version": RUN_FORMAT_VERSION,
-        "mapcli_version": __version__,
-        "source": {"path": str(path), "sha256": streams.sha256},
-        "topics": {
-            "wrench": _stream_meta(wrench, start_ns, end_ns),
-            "pose": _stream_meta(pose, start_ns, end_ns),
-            "goal": streams.goal_topic,
-        },
-        "time_base": wrench.time_base,
-        "window_ns": [start_ns, end_ns],
-        "samples": samples,
-        "goal": {"pose": [float(v) for v in goal_pose], "source": goal_source},
-        "alignment": None,
-        "recovered": bool(streams.recovered),
-        "warnings": warnings,
-    }
+    meta = RunMeta(
+        source=Source(str(path), streams.sha256),
+        topics=Topics(_stream_meta(wrench, start_ns, end_ns), _stream_meta(pose, start_ns, end_ns),
+                      streams.goal_topic),
+        time_base=wrench.time_base, window_ns=(start_ns, end_ns), samples=samples,
+        goal=Goal(tuple(float(v) for v in goal_pose), goal_source), alignment=None,
+        recovered=bool(streams.recovered), warnings=tuple(warnings))
     return Run(centres, rel_position, rel_orientation, wrench_steps, meta)
 
 
@@ -273,21 +352,12 @@ def _gap_warning(role: str, stream: Any, start_ns: int, end_ns: int,
             "interpolated")
 
 
-def _stream_meta(stream: Any, start_ns: int, end_ns: int) -> dict[str, Any]:
+def _stream_meta(stream: Any, start_ns: int, end_ns: int) -> StreamInfo:
     span = (int(stream.t_ns[-1]) - int(stream.t_ns[0])) * 1e-9
-    return {
-        "topic": stream.topic,
-        "type": stream.schema_name,
-        "encoding": stream.message_encoding,
-        "raw_count": int(stream.raw_count),
-        "count": len(stream.t_ns),
-        "rate_hz": (len(stream.t_ns) - 1) / span if span > 0 else 0.0,
-    }
-
-
-def with_meta(run: Run, **updates: Any) -> Run:
-    """A copy of ``run`` with ``meta`` keys replaced."""
-    return replace(run, meta={**run.meta, **updates})
+    return StreamInfo(topic=stream.topic, type=stream.schema_name,
+                      encoding=stream.message_encoding, raw_count=int(stream.raw_count),
+                      count=len(stream.t_ns),
+                      rate_hz=(len(stream.t_ns) - 1) / span if span > 0 else 0.0)
 
 
 # --- npz files ----------------------------------------------------------------
@@ -305,7 +375,7 @@ def run_to_bytes(run: Run) -> bytes:
         "position": np.ascontiguousarray(run.position, dtype=np.float64),
         "orientation": np.ascontiguousarray(run.orientation, dtype=np.float64),
         "wrench": np.ascontiguousarray(run.wrench, dtype=np.float64),
-        "meta": np.array(json.dumps(run.meta, sort_keys=True)),
+        "meta": np.array(json.dumps(run.meta.to_dict(), sort_keys=True)),
     }
     # np.savez stamps members with the current time; write the zip ourselves.
     with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_STORED) as archive:
@@ -380,6 +450,10 @@ def run_from_bytes(raw: bytes, source: str | os.PathLike[str]) -> Run:
             f"run format version {version!r}, this mapcli reads {RUN_FORMAT_VERSION}",
             path=source, hint=hint,
         )
+    try:
+        record = RunMeta.from_dict(meta)
+    except (KeyError, TypeError, ValueError):
+        raise RunError("run metadata is malformed", path=source, hint=hint) from None
     n = members["t"].shape[0] if members["t"].ndim == 1 else -1
     for name, width in _ARRAYS.items():
         array = members[name]
@@ -391,4 +465,5 @@ def run_from_bytes(raw: bytes, source: str | os.PathLike[str]) -> Run:
             raise RunError(f"array {name!r} holds non-finite values", path=source, hint=hint)
     if n < MIN_SAMPLES:
         raise RunError(f"run has {n} steps, need at least {MIN_SAMPLES}", path=source, hint=hint)
-    return Run(members["t"], members["position"], members["orientation"], members["wrench"], meta)
+    return Run(members["t"], members["position"], members["orientation"], members["wrench"],
+               record)

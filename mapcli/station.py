@@ -205,8 +205,8 @@ def fit_demo(model_dir: str | Path, source: str | Path, *, name: str = "default"
         files[model_rel] = dump_joblib(_wrench_model_payload(model))
         now = utc_now()
         entry = DemoEntry(
-            run=run_rel, wrench_model=model_rel, source=dict(run.meta.get("source", {})),
-            goal_source=run.meta.get("goal", {}).get("source"), ingest=asdict(settings),
+            run=run_rel, wrench_model=model_rel, source=asdict(run.meta.source),
+            goal_source=run.meta.goal.source if run.meta.goal else None, ingest=asdict(settings),
             n_steps=run.n_steps, scaling=asdict(scaling), kernel=KERNEL, fitted=now,
             axes=live if live != AXES else None)  # six-axis entries stay as they always were
         manifest = replace(manifest, created=manifest.created or now, updated=now,
@@ -354,7 +354,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                 run = prepare_run(example.path, demos[name], recover=recover)
                 rows.append(run_features(demos[name], run, kind, jobs=jobs))
             logs.append({"path": _display_path(example.path), "label": example.label, "demo": name,
-                         "sha256": run.meta.get("source", {}).get("sha256")})
+                         "sha256": run.meta.source.sha256})
             if progress is not None:
                 progress(example)
         labels = [example.label for example in examples]
@@ -467,7 +467,7 @@ class Assessor:
             features = run_features(self.demo, run, self.feature_kind, jobs=jobs)
         p = float(self.classifier.p_success(features[None, :])[0])
         warnings = list(run.warnings)
-        if run.meta.get("recovered"):
+        if run.meta.recovered:
             warnings.append("log was damaged: assessed what could be recovered (--recover)")
         ignored = ignored_axes_with_signal(self.demo, run)
         if ignored:

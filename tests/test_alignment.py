@@ -4,7 +4,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from mapcli.alignment import align_run, dtw
-from mapcli.runs import Run
+from mapcli.runs import Run, RunMeta, Source
 
 series = st.integers(1, 25).flatmap(
     lambda n: arrays(np.float64, (n, 3), elements=st.floats(-1, 1)))
@@ -41,7 +41,7 @@ def test_dtw_matches_brute_force_minimum_on_small_case():
 def _run(t, position, wrench):
     n = len(t)
     return Run(t, position, np.tile([0.0, 0, 0, 1], (n, 1)), wrench,
-               {"source": {"sha256": "x", "path": "p"}, "warnings": []})
+               RunMeta(source=Source(path="p", sha256="x")))
 
 
 def test_align_run_expresses_on_reference_steps_and_recovers_time_warp():
@@ -59,5 +59,5 @@ def test_align_run_expresses_on_reference_steps_and_recovers_time_warp():
     np.testing.assert_array_equal(aligned.t, ref.t)
     np.testing.assert_allclose(aligned.position, ref_pos, atol=3e-3)
     np.testing.assert_allclose(np.linalg.norm(aligned.orientation, axis=1), 1.0)
-    assert aligned.meta["alignment"]["own_steps"] == m
-    assert aligned.meta["alignment"]["dtw_mean_cost_m"] < 3e-3
+    assert aligned.meta.alignment.own_steps == m
+    assert aligned.meta.alignment.dtw_mean_cost_m < 3e-3

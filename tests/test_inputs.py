@@ -71,7 +71,7 @@ def assert_same_run(actual: Run, expected: Run) -> None:
     for name in ("t", "position", "orientation", "wrench"):
         np.testing.assert_allclose(getattr(actual, name), getattr(expected, name),
                                    rtol=1e-12, atol=1e-12, err_msg=name)
-    np.testing.assert_allclose(actual.meta["goal"]["pose"], expected.meta["goal"]["pose"],
+    np.testing.assert_allclose(actual.meta.goal.pose, expected.meta.goal.pose,
                                rtol=1e-12, atol=1e-12)
 
 
@@ -109,11 +109,11 @@ def test_json_with_a_silent_schema_is_read_by_its_content(
     run, warnings = ingested(log, tmp_path)
     assert warnings == []
     assert_same_run(run, reference)
-    assert run.meta["topics"]["wrench"]["topic"] == WRENCH_TOPIC
-    assert run.meta["topics"]["pose"]["topic"] == POSE_TOPIC
-    assert run.meta["topics"]["wrench"]["encoding"] == "json"
-    assert run.meta["goal"]["source"] == "topic"
-    assert run.meta["time_base"] == ("header" if stamps else "log")
+    assert run.meta.topics.wrench.topic == WRENCH_TOPIC
+    assert run.meta.topics.pose.topic == POSE_TOPIC
+    assert run.meta.topics.wrench.encoding == "json"
+    assert run.meta.goal.source == "topic"
+    assert run.meta.time_base == ("header" if stamps else "log")
 
 
 @pytest.mark.parametrize("schema", SILENT_SCHEMAS)
@@ -191,7 +191,7 @@ def test_a_gap_in_the_pose_stream_is_named(tmp_path: Path) -> None:
     assert len(warnings) == 1, warnings
     assert (f"pose stream {POSE_TOPIC} has a 0.500 s gap at 1.000-1.500 s of the 3.000 s run "
             "(median period 10 ms): its values there are interpolated") in warnings[0]
-    assert len(run.meta["warnings"]) == 1 and run.meta["warnings"][0] in warnings[0]
+    assert len(run.meta.warnings) == 1 and run.meta.warnings[0] in warnings[0]
     np.testing.assert_allclose(run.wrench, intact.wrench)  # the wrench stream is whole
 
 
@@ -267,7 +267,7 @@ def test_non_finite_samples_are_refused_unless_recovering(tmp_path: Path) -> Non
                "wrench": arrays.wrench[keep]}
     expected, _ = ingested(write_rosbags_log(tmp_path / "dropped", **dropped), tmp_path)
     assert_same_run(run, expected)
-    assert run.meta["recovered"] is False  # the log itself was sound
+    assert run.meta.recovered is False  # the log itself was sound
 
 
 @pytest.mark.parametrize(("rows", "why"), [

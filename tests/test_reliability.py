@@ -920,7 +920,7 @@ from mapcli.ingest import IngestSettings, ingest
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 run = ingest(sys.argv[1], IngestSettings(samples=100))
 after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(before, after, run.meta["topics"]["wrench"]["count"])
+print(before, after, run.meta.topics.wrench.count)
 """
 
 

@@ -95,21 +95,21 @@ def test_normalize_reaches_goal_and_averages_wrench():
     np.testing.assert_allclose(run.position[0], [0.0, -0.099, 0.198], atol=2e-3)
     np.testing.assert_allclose(run.orientation, np.tile([0, 0, 0, 1.0], (50, 1)), atol=1e-12)
     np.testing.assert_allclose(run.wrench[:, 0], (run.t) / 2.0, atol=2e-3)
-    assert run.meta["goal"]["source"] == "topic"
-    assert run.meta["topics"]["wrench"]["rate_hz"] == pytest.approx(1000, rel=1e-3)
-    assert run.meta["topics"]["pose"]["rate_hz"] == pytest.approx(100, rel=1e-3)
+    assert run.meta.goal.source == "topic"
+    assert run.meta.topics.wrench.rate_hz == pytest.approx(1000, rel=1e-3)
+    assert run.meta.topics.pose.rate_hz == pytest.approx(100, rel=1e-3)
 
 
 def test_clock_offset_uses_overlap_only():
     run = normalize_streams(make_streams(offset_ns=500_000_000, goal=[0, 0, 0, 0, 0, 0, 1]),
                             samples=20)
-    start, end = run.meta["window_ns"]
+    start, end = run.meta.window_ns
     assert (start, end) == (500_000_000, 1_999_000_000)
 
 
 def test_final_pose_fallback_warns():
     run = normalize_streams(make_streams(goal=None), samples=20)
-    assert run.meta["goal"]["source"] == "final_pose"
+    assert run.meta.goal.source == "final_pose"
     assert any("final pose" in w for w in run.warnings)
     assert np.linalg.norm(run.position[-1]) < 1e-2
 
@@ -117,7 +117,7 @@ def test_final_pose_fallback_warns():
 def test_explicit_goal_overrides():
     goal = parse_goal("1,2,3,0,0,0.7071067811865476,0.7071067811865476")
     run = normalize_streams(make_streams(goal=[9, 9, 9, 0, 0, 0, 1]), samples=20, goal=goal)
-    assert run.meta["goal"]["source"] == "flag"
+    assert run.meta.goal.source == "flag"
     assert np.linalg.norm(run.position[-1]) < 1e-2
 
 
@@ -162,7 +162,7 @@ def test_loader_rejects_bad_files(tmp_path):
         load_run(other)
     run = normalize_streams(make_streams(goal=[1, 2, 3, *QZ90]), samples=30)
     future = tmp_path / "future.npz"
-    save_run(replace(run, meta={**run.meta, "format_version": 99}), future)
+    save_run(replace(run, meta=replace(run.meta, format_version=99)), future)
     with pytest.raises(RunError, match="format version 99"):
         load_run(future)
     with pytest.raises(RunError, match="no such run file"):

@@ -145,4 +145,4 @@ def test_ingest_then_align_gives_the_demo_steps(toy_dataset):
     run = ingest(toy_dataset / "rep_01.mcap", IngestSettings(samples=55), align_to=demo)
     assert run.n_steps == 40
     np.testing.assert_array_equal(run.t, demo.t)
-    assert run.meta["alignment"]["own_steps"] == 55
+    assert run.meta.alignment.own_steps == 55
