@@ -48,6 +48,17 @@ class MapcliError(Exception):
             text = f"{text}; {self.hint}"
         return " ".join(text.split())  # always one line
 
+    def naming(self, path: str | PathLike[str] | None) -> MapcliError:
+        """This error, naming ``path`` if it names no file yet (e.g. a :class:`FitError`
+        raised deep inside a fit that never saw the log); a new error, not this one edited."""
+        if self.path is not None or path is None:
+            return self
+        return self._at(str(path))
+
+    def _at(self, path: str) -> MapcliError:
+        """The same error about ``path``; a subclass with its own arguments overrides it."""
+        return type(self)(self.message, path=path, hint=self.hint)
+
 
 class UsageError(MapcliError):
     """A bad option value (e.g. a malformed ``--goal``)."""
@@ -64,6 +75,9 @@ class TruncatedLogError(LogError):
                  hint: str | None = None) -> None:
         self.readable = readable
         super().__init__(message, path=path, hint=hint)
+
+    def _at(self, path: str) -> MapcliError:
+        return TruncatedLogError(self.message, readable=self.readable, path=path, hint=self.hint)
 
 
 class StreamError(MapcliError):
@@ -86,11 +100,15 @@ class SensorFaultError(RunError):
     def __init__(self, axes: tuple[str, ...], values: tuple[str, ...], *,
                  path: str | PathLike[str] | None = None) -> None:
         self.axes = axes
+        self.values = values
         one = len(axes) == 1
         super().__init__(
             f"wrench {'axis' if one else 'axes'} {', '.join(axes)} {'is' if one else 'are'} "
             f"constant ({', '.join(values)}) in this run but carried signal in the demo: "
             "check the force/torque sensor", path=path)
+
+    def _at(self, path: str) -> MapcliError:
+        return SensorFaultError(self.axes, self.values, path=path)
 
 
 class FitError(MapcliError):
@@ -103,6 +121,10 @@ class LabelsError(MapcliError):
 
 class ModelError(MapcliError):
     """A model directory that is missing, damaged, stale or of another version."""
+
+
+class ModelSwappedError(ModelError):
+    """A model read that raced a writer's swap of the directory: worth reading again."""
 
 
 class UnsafeModelFile(ModelError):
@@ -120,3 +142,10 @@ class UnsafeModelFile(ModelError):
         super().__init__(f"{path} holds a pickled object that is not model data{what}; "
                          "refusing to load it",
                          hint="re-create the model with `mapcli fit-demo` and `mapcli train`")
+
+    def _at(self, path: str) -> MapcliError:
+        return self  # its message names its file already
+
+
+class ReportError(MapcliError):
+    """A report picture that cannot be drawn or written."""

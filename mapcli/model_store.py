@@ -48,7 +48,7 @@ from pathlib import Path
 from typing import Any
 
 from mapcli import __version__
-from mapcli.errors import ModelError, UnsafeModelFile
+from mapcli.errors import ModelError, ModelSwappedError, UnsafeModelFile
 
 MODEL_FORMAT = "mapcli-model"
 MODEL_FORMAT_VERSION = 1
@@ -291,7 +291,7 @@ def read_model(path: str | os.PathLike[str], *, attempts: int = 20) -> ModelSnap
             return _read_once(directory)
         except ModelError as exc:
             error = exc
-            if not getattr(exc, "transient", False):
+            if not isinstance(exc, ModelSwappedError):
                 raise
             time.sleep(min(0.01 * (attempt + 1), 0.1))
     assert error is not None
@@ -299,8 +299,8 @@ def read_model(path: str | os.PathLike[str], *, attempts: int = 20) -> ModelSnap
 
 
 def _transient(exc: ModelError) -> ModelError:
-    exc.transient = True  # type: ignore[attr-defined]
-    return exc
+    """``exc`` as a read to retry (see :func:`read_model`)."""
+    return ModelSwappedError(exc.message, path=exc.path, hint=exc.hint)
 
 
 def _swapped(directory: Path, dir_fd: int) -> bool:

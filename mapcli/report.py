@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from mapcli.errors import MapcliError, ModelError, UnsafeModelFile, UsageError
+from mapcli.errors import ModelError, ReportError, UnsafeModelFile, UsageError
 from mapcli.labels import FAILURE, SUCCESS
 from mapcli.wrench_models import AXES, WrenchModel, axis_columns, cholesky, kernel_matrix
 
@@ -51,10 +51,6 @@ SUCCESS_COLOUR, FAILURE_COLOUR = "#009e73", "#d55e00"
 DEMO_COLOUR, RUN_COLOUR = "#0072b2", "#111111"
 FIGSIZE_IN, DPI = (16.0, 9.0), 120  # 1920 x 1080 px: a station screen
 _JITTER_SEED = 0
-
-
-class ReportError(MapcliError):
-    """A report picture that cannot be drawn or written."""
 
 
 def require_matplotlib() -> None:

@@ -268,9 +268,10 @@ def _naming(path: str | Path | None) -> Iterator[None]:
     try:
         yield
     except MapcliError as exc:
-        if exc.path is None and path is not None:
-            exc.path = str(path)
-        raise
+        named = exc.naming(path)
+        if named is exc:
+            raise
+        raise named from None
 
 
 def _check_kind(kind: str) -> None:
