@@ -88,14 +88,27 @@ class FeaturizedDataset:
     labels: tuple[str, ...]
 
 
+_NOT_IN_FEATURES = ("cli.py", "__main__.py", "tables.py", "pictures.py", "sim",
+                    "simulate.py", "sim_tasks.py")
+"""Parts of the package (files, or folders) that cannot change a cached feature:
+the command line, presentation and the simulator."""
+
+
+def feature_modules() -> list[Path]:
+    """Every module of the package that could change a feature (all but
+    :data:`_NOT_IN_FEATURES`), relative to the package, sorted."""
+    package = Path(__file__).resolve().parent
+    return sorted(path.relative_to(package) for path in package.rglob("*.py")
+                  if path.relative_to(package).parts[0] not in _NOT_IN_FEATURES)
+
+
 @functools.lru_cache(maxsize=1)
 def _method_fingerprint() -> str:
-    """sha256 of the modules that compute features: a change to any of them refits."""
-    from mapcli import alignment, features, logs, messages, runs, wrench_models
-
+    """sha256 over :func:`feature_modules`, each with its path: an edit to any refits."""
+    package = Path(__file__).resolve().parent
     digest = hashlib.sha256()
-    for module in (logs, messages, runs, alignment, wrench_models, features):
-        digest.update(Path(str(module.__file__)).read_bytes())
+    for rel in feature_modules():
+        digest.update(rel.as_posix().encode() + b"\0" + (package / rel).read_bytes())
     return digest.hexdigest()
 
 

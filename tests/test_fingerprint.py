@@ -1,0 +1,17 @@
+"""The evaluation cache's fingerprint covers every module that computes features."""
+
+from pathlib import Path
+
+import mapcli
+from mapcli.evaluation import feature_modules
+
+
+def test_every_module_but_cli_presentation_and_simulator_is_fingerprinted():
+    package = Path(mapcli.__file__).parent
+    every = {p.relative_to(package).as_posix() for p in package.rglob("*.py")}
+    hashed = {p.as_posix() for p in feature_modules()}
+    assert {"geometry.py", "alignment.py", "runs.py", "features.py", "evaluation.py"} <= hashed
+    left_out = every - hashed  # so fixed_cdr and the rest of logs are in, wherever they live
+    assert "cli.py" in left_out
+    assert all(name.split("/")[0] in {"cli.py", "__main__.py", "tables.py", "pictures.py",
+                                      "sim", "simulate.py", "sim_tasks.py"} for name in left_out)
