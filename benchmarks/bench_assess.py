@@ -60,7 +60,7 @@ NEEDED = ("import numpy, scipy.linalg, scipy.optimize, threadpoolctl, joblib, mc
           "mcap_ros2.decoder")
 # Not needed to assess: heavy third-party packages, and mapcli's modules that only
 # train, report, evaluate or simulate use (matplotlib and scikit-learn live there).
-HEAVY = ("sklearn", "matplotlib", "PIL", "pandas", "torch", "IPython", "mapcli.report",
+HEAVY = ("sklearn", "matplotlib", "PIL", "pandas", "torch", "IPython", "mapcli.pictures",
          "mapcli.evaluation", "mapcli.baselines", "mapcli.simulate", "mapcli.sim_tasks")
 
 

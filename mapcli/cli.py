@@ -194,7 +194,7 @@ def _probability(value: float) -> float:
 
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", callback=_quiet,
                                      help="Print only errors and results.")]
-Report = Annotated[Path | None, typer.Option(
+ReportDir = Annotated[Path | None, typer.Option(
     metavar="DIR", help="Folder for report pictures (PNG; needs mapcli[plot]).")]
 # Options shared by the commands that ingest logs.
 WrenchTopic = Annotated[str | None, typer.Option(
@@ -308,19 +308,19 @@ def info(
     \b
     Example: mapcli info sample_logs/screwing/dataset1/demo.mcap
     """
-    from mapcli import render
+    from mapcli import tables
 
     try:
         if target.is_dir() and (target / "manifest.json").exists():
             from mapcli.model_store import read_model
 
-            render.model_info(_console(), read_model(target), __version__)
+            tables.model_info(_console(), read_model(target), __version__)
             return
         from mapcli.logs import inspect_log
 
         summary = inspect_log(target, wrench_topic=wrench_topic, pose_topic=pose_topic,
                               goal_topic=goal_topic)
-        render.log_info(_console(), summary)
+        tables.log_info(_console(), summary)
         for warning in summary.warnings:
             _info(f"Warning: {target}: {warning}")
     except MapcliError as error:
@@ -358,14 +358,14 @@ def fit_demo(
                      goal=goal_pose, jobs=jobs)
     except MapcliError as error:
         _fail(error)
-    from mapcli import render
+    from mapcli import tables
 
     for warning in result.warnings:
         _info(f"Warning: {demo}: {warning}")
     if _State.quiet:  # only the result line a script needs
-        sys.stdout.write(render.demo_fit_line(result) + "\n")
+        sys.stdout.write(tables.demo_fit_line(result) + "\n")
     else:
-        render.demo_fit(_console(), result)
+        tables.demo_fit(_console(), result)
     if result.classifier_stale:
         _info(f"Warning: the classifier was trained against demo {name!r}: "
               "run `mapcli train` again before assessing")
@@ -386,7 +386,7 @@ def train(
         metavar="KIND", help="Feature kind: paper, bhattacharyya or predictive.")] = None,
     jobs: Jobs = None,
     recover: Recover = False,
-    report: Report = None,
+    report: ReportDir = None,
     quiet: Quiet = False,
 ) -> None:
     """Train the pass/fail classifier on labelled reproductions.
@@ -399,7 +399,7 @@ def train(
     """
     try:
         if report is not None:
-            from mapcli.report import prepare_report_dir, require_matplotlib
+            from mapcli.pictures import prepare_report_dir, require_matplotlib
 
             require_matplotlib()
             prepare_report_dir(report)
@@ -423,15 +423,15 @@ def train(
                           progress=advance)
     except MapcliError as error:
         _fail(error)
-    from mapcli import render
+    from mapcli import tables
 
     if _State.quiet:  # only the result line a script needs
-        sys.stdout.write(render.train_line(summary) + "\n")
+        sys.stdout.write(tables.train_line(summary) + "\n")
     else:
-        render.train_summary(_console(), summary)
+        tables.train_summary(_console(), summary)
     if report is not None:
         try:
-            from mapcli.report import draw_training, training_set
+            from mapcli.pictures import draw_training, training_set
 
             picture = draw_training(summary, training_set(summary.model_dir),
                                     report / "train.png")
@@ -452,7 +452,7 @@ def assess(
     json_lines: Annotated[bool, typer.Option("--json", help="JSON Lines on stdout.")] = False,
     jobs: AssessJobs = None,
     recover: Recover = False,
-    report: Report = None,
+    report: ReportDir = None,
     quiet: Quiet = False,
 ) -> None:
     """Assess runs: PASS/FAIL and p(success) per log. Exit 0 all pass, 1 any fail, 2 trouble.
@@ -472,21 +472,21 @@ def assess(
 
         pictures: list[Path] = []
         if report is not None:
-            from mapcli import report as pictures_mod
+            from mapcli import pictures as pictures_mod
 
             pictures_mod.require_matplotlib()
             names = pictures_mod.report_names(logs)
             folder = pictures_mod.prepare_report_dir(report)
             pictures = [folder / name for name in names]
         assessor = load_assessor(resolve_model_dir(model_dir), demo=demo)
-        drawer = _AssessPictures(assessor, threshold, recover) if report is not None else None
+        drawer = _AssessPictures(assessor, threshold) if report is not None else None
     except MapcliError as error:
         _fail(error)
-    from mapcli import render
+    from mapcli import tables
 
     results = []
     trouble = False
-    table = None if json_lines else render.AssessTable(_console())
+    table = None if json_lines else tables.AssessTable(_console())
     with _progress(len(logs), "assess") as advance:
         for i, result in enumerate(assess_logs(assessor, logs, threshold=threshold, jobs=jobs,
                                                recover=recover)):
@@ -522,25 +522,23 @@ def assess(
 class _AssessPictures:
     """Draws one report picture per assessed log, sharing the model's parts across logs."""
 
-    def __init__(self, assessor: Any, threshold: float, recover: bool) -> None:
-        from mapcli.report import demo_band, training_set
+    def __init__(self, assessor: Any, threshold: float) -> None:
+        from mapcli.pictures import demo_band, training_set
 
         self.assessor = assessor
         self.threshold = threshold
-        self.recover = recover
         self.band = demo_band(assessor.demo.run.t, assessor.demo.model)
         self.training = training_set(assessor.model_dir)
         self.written: list[Path] = []
 
     def draw(self, result: Any, path: Path) -> Path:
-        from mapcli.report import assessment_view, draw_assessment, draw_error
+        from mapcli.pictures import assessment_view, draw_assessment, draw_error
 
         if hasattr(result, "error"):
             picture = draw_error(result.log, result.error, path)
         else:
             view = assessment_view(self.assessor, result, threshold=self.threshold,
-                                   recover=self.recover, training=self.training,
-                                   band=self.band)
+                                   training=self.training, band=self.band)
             picture = draw_assessment(view, path)
         self.written.append(picture)
         return picture
@@ -576,7 +574,7 @@ def evaluate(
         from mapcli.evaluation import (
             BASELINES,
             PROTOCOLS,
-            Report,
+            EvaluationTables,
             featurize,
             load_dataset,
         )
@@ -597,19 +595,20 @@ def evaluate(
         total = sum(len(d.logs) for d in loaded)
         with _progress(total, "fitting runs") as advance:
             data = [featurize(d, jobs=jobs, cache=cache, progress=advance) for d in loaded]
-        report = Report(run_protocols(data, protocols=protocols, methods=methods, folds=folds))
+        results = EvaluationTables(run_protocols(data, protocols=protocols, methods=methods,
+                                                 folds=folds))
     except MapcliError as error:
         _fail(error)
-    from mapcli import render
+    from mapcli import tables
 
     if json_lines:
-        for score in report.scores:
+        for score in results.scores:
             sys.stdout.write(json.dumps(score.to_json()) + "\n")
     elif markdown:
         command = "mapcli evaluate " + " ".join(sys.argv[2:])
-        sys.stdout.write(render.evaluation_markdown(report, methods, command))
+        sys.stdout.write(tables.evaluation_markdown(results, methods, command))
     else:
-        render.evaluation_table(_console(), report, methods)
+        tables.evaluation_table(_console(), results, methods)
 
 
 @app.command(cls=_Command)

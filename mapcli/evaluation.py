@@ -246,8 +246,8 @@ def evaluate(data: Sequence[FeaturizedDataset], *, protocols: Sequence[str] = PR
 
 
 @dataclass(frozen=True)
-class Report:
-    """Scores plus the seed's published numbers, for tables."""
+class EvaluationTables:
+    """Scores plus the seed's published numbers: what the evaluation tables show."""
 
     scores: list[Score]
     seed: dict[str, dict[str, list[float]]] = field(default_factory=lambda: SEED_RESULTS)

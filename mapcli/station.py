@@ -20,7 +20,7 @@ import functools
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -425,6 +425,8 @@ class Assessment:
     elapsed_s: float
     warnings: tuple[str, ...]
     axes: tuple[str, ...] = AXES  # the demo's live (modelled) axes
+    run: Run | None = field(default=None, repr=False, compare=False)
+    """The run as assessed (aligned to the demo): what a report picture draws."""
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -481,7 +483,7 @@ class Assessor:
             features=tuple(float(v) for v in features), feature_kind=self.feature_kind,
             demo=self.demo.name, model=str(self.model_dir),
             elapsed_s=time.perf_counter() - started, warnings=tuple(warnings),
-            axes=self.demo.axes)
+            axes=self.demo.axes, run=run)
 
 
 def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor:

@@ -248,7 +248,7 @@ def test_report_pictures_of_a_three_axis_model(model: Path, logs: Path, tmp_path
     pytest.importorskip("matplotlib")
     from test_report import assert_station_picture
 
-    from mapcli.report import assessment_view, training_set
+    from mapcli.pictures import assessment_view, training_set
     from mapcli.station import load_assessor
 
     pictures = tmp_path / "pictures"

@@ -213,22 +213,20 @@ def axis_votes(classifier: Any, features: Sequence[float]) -> np.ndarray:
     return log_normal(s) - log_normal(f)
 
 
-def assessment_view(assessor: Any, assessment: Any, *, threshold: float, recover: bool = False,
+def assessment_view(assessor: Any, assessment: Any, *, threshold: float,
                     training: TrainingSet | None = None, band: DemoBand | None = None
                     ) -> AssessView:
-    """Recompute what a picture of ``assessment`` needs (the aligned run: ingest and DTW).
+    """What a picture of ``assessment`` needs, from the aligned run it carries (no re-ingest).
 
     Args:
         assessor: the :class:`~mapcli.station.Assessor` that made ``assessment``.
         assessment: its :class:`~mapcli.station.Assessment`.
         threshold: the verdict threshold used.
-        recover: as passed to the assessment.
         training, band: reuse these across logs (they depend on the model only).
     """
-    from mapcli.ingest import prepare_run
-
     demo = assessor.demo
-    run = prepare_run(assessment.log, demo, recover=recover)
+    run = assessment.run
+    assert run is not None, "an Assessment made by Assessor.assess carries its run"
     cost = run.meta.alignment.dtw_mean_cost_m if run.meta.alignment is not None else None
     wrench = np.asarray(run.wrench)
     return AssessView(
