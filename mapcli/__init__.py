@@ -1,16 +1,42 @@
 """mapcli: Movement Assessment Primitives for force-interaction skills.
 
-The pipeline, one module per step:
+The package reads as the pipeline: log -> run -> model -> features -> verdict ->
+station -> CLI (docs/architecture.md). Every module:
 
-    logs          read MCAP logs and pick the wrench, pose and goal streams
-    runs          shape them into a normalized, goal-relative run (npz)
+  log
+    logs/         read MCAP / rosbag2 logs: container (summary, scan, damage), topics
+                  (channel kinds, selection), decoding (ROS 1 / ROS 2 / JSON decoders
+                  and the fast CDR path), streams (checks, time base, goal),
+                  definitions (the ROS message texts shared with the simulator and
+                  the test writers); ``read_log`` and ``inspect_log`` are its face
+    geometry      quaternion helpers (x y z w)
+  run
+    runs          a normalized, goal-relative run, its ``RunMeta`` record and npz file
     alignment     DTW-align a run onto a reference run's time steps
-    wrench_models one Gaussian Process per wrench axis (seed eqs. 1-4)
+    ingest        ``IngestSettings``, ``ingest`` (log -> run), ``prepare_run`` (log or
+                  npz -> run aligned to a demo): the step every command shares
+  model
+    model/        one Gaussian Process per wrench axis (seed eqs. 1-4): kernel, gp
+                  (fit, predict, to/from dict), the optimiser, numerics (Cholesky,
+                  log-det, BLAS control)
+  features and verdict
     features      similarity features between two sets of GPs (seed eqs. 5-6)
     classifier    Gaussian Naive Bayes on the features (seed eqs. 7-8)
-    model_store   the model directory: manifest, hashes, atomic writes
+    validation    cross-validation, leave-one-out and confusion, for train and evaluate
+    labels        the labels CSV of a training set
+    baselines     the envelope check and DTW 1-NN a QA engineer would try instead
+  station
+    model_store   the model directory: ``Manifest`` record, hashes, atomic writes, lock
+    safe_joblib   the restricted loader: a model file never runs code
     station       fit-demo, train and assess as library calls
-    cli           the thin command-line layer over all of the above
+    pool          forked worker processes for a batch of logs (Linux)
+    evaluation    ``mapcli evaluate``: the seed's protocols over datasets, cached features
+  CLI and presentation
+    cli           the thin command-line layer over all of the above (the only printer)
+    tables        terminal tables and Markdown of results
+    pictures      report pictures (PNG) for a QA station screen
+    errors        the errors the library raises; each composes its one-line message
+    sim/          the seeded simulator behind ``mapcli simulate`` (sample logs)
 """
 
 __version__ = "0.1.0"
