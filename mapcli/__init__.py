@@ -28,6 +28,7 @@ station -> CLI (docs/architecture.md). Every module:
   station
     model_store   the model directory: ``Manifest`` record, hashes, atomic writes, lock
     safe_joblib   the restricted loader: a model file never runs code
+    demos         a fitted demo: its record, stored form, and features against it
     station       fit-demo, train and assess as library calls
     pool          forked worker processes for a batch of logs (Linux)
     evaluation    ``mapcli evaluate``: the seed's protocols over datasets, cached features

@@ -14,6 +14,8 @@ Each message names the file, says what is wrong and what to do::
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from os import PathLike
 
 EXIT_TROUBLE = 2
@@ -149,3 +151,15 @@ class UnsafeModelFile(ModelError):
 
 class ReportError(MapcliError):
     """A report picture that cannot be drawn or written."""
+
+
+@contextmanager
+def naming(path: str | PathLike[str] | None) -> Iterator[None]:
+    """Lets an error raised without a file (e.g. a :class:`FitError`) name ``path``."""
+    try:
+        yield
+    except MapcliError as exc:
+        named = exc.naming(path)
+        if named is exc:
+            raise
+        raise named from None

@@ -30,12 +30,12 @@ import numpy as np
 
 from mapcli import __version__, validation
 from mapcli.baselines import DtwNearestNeighbour, EnvelopeCheck
+from mapcli.demos import Demo
 from mapcli.errors import LabelsError, UsageError
 from mapcli.features import FEATURE_KINDS, similarity_features
 from mapcli.ingest import IngestSettings, ingest
 from mapcli.labels import SUCCESS, read_labels
 from mapcli.runs import Run
-from mapcli.station import Demo
 from mapcli.validation import confusion
 from mapcli.wrench_models import InputScaling, fit_wrench_model
 

@@ -39,7 +39,7 @@ class IngestSettings:
 
 class Reference(Protocol):
     """What a run is aligned to: a demo's run and the settings it was ingested with
-    (:class:`mapcli.station.Demo` is one)."""
+    (:class:`mapcli.demos.Demo` is one)."""
 
     @property
     def run(self) -> Run: ...

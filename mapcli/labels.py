@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -88,3 +89,32 @@ def read_labels(csv_path: str | os.PathLike[str]) -> list[LabelledLog]:
         raise LabelsError("labels file has no rows", path=path,
                           hint="add one row per log: `rep_01.mcap,success`")
     return examples
+
+
+MIN_RUNS_PER_CLASS = 2
+"""Fewer runs of a class and leave-one-out cannot judge the classifier: leaving one out
+would leave a single class to train on."""
+
+
+def check_training_set(examples: Sequence[LabelledLog]) -> None:
+    """Refuse a training set that leave-one-out cannot judge.
+
+    Raises:
+        LabelsError: one class only, or fewer than :data:`MIN_RUNS_PER_CLASS` of a class.
+    """
+    classes = {example.label for example in examples}
+    sources = {example.source for example in examples}
+    source = next(iter(sources)) if len(sources) == 1 else None  # the labels file, if one
+    if len(classes) < 2:
+        present = next(iter(classes), "none")
+        raise LabelsError(f"all {len(examples)} training runs are labelled {present!r}",
+                          path=source,
+                          hint="label at least one success and one failure run to train")
+    counts = {label: sum(example.label == label for example in examples)
+              for label in (SUCCESS, FAILURE)}
+    if min(counts.values()) < MIN_RUNS_PER_CLASS:  # leaving one out would leave one class
+        raise LabelsError(
+            f"{counts[SUCCESS]} success and {counts[FAILURE]} failure runs are too few: "
+            f"training needs at least {MIN_RUNS_PER_CLASS} runs of each class (leave-one-out "
+            "must still see both classes)", path=source,
+            hint="label more runs of the smaller class")

@@ -11,15 +11,17 @@ the demo's live axes only, listed as ``"axes"`` in the demo's manifest entry (no
 such key: all six, which keeps six-axis models as they were). A run in which a
 live axis of the demo is constant is a sensor fault (:class:`SensorFaultError`).
 
-Nothing here prints; every operator-facing problem is a :class:`MapcliError`.
+The demo record, its stored form and the features against it live in
+:mod:`mapcli.demos`; the model directory in :mod:`mapcli.model_store`; batches of
+logs are spread over :mod:`mapcli.pool`. Nothing here prints; every
+operator-facing problem is a :class:`MapcliError`.
 """
 
 from __future__ import annotations
 
 import functools
 import time
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -28,17 +30,19 @@ import numpy as np
 
 from mapcli import __version__
 from mapcli.classifier import NaiveBayes
-from mapcli.errors import (
-    LabelsError,
-    MapcliError,
-    ModelError,
-    SensorFaultError,
-    UnsafeModelFile,
-    UsageError,
+from mapcli.demos import (
+    KERNEL,
+    Demo,
+    check_same_axes,
+    ignored_axes_warning,
+    load_demo,
+    run_features,
+    wrench_model_payload,
 )
-from mapcli.features import DEFAULT_FEATURE_KIND, FEATURE_KINDS, similarity_features
+from mapcli.errors import MapcliError, ModelError, UnsafeModelFile, UsageError, naming
+from mapcli.features import DEFAULT_FEATURE_KIND, FEATURE_KINDS
 from mapcli.ingest import IngestSettings, ingest, prepare_run
-from mapcli.labels import FAILURE, SUCCESS, LabelledLog
+from mapcli.labels import FAILURE, SUCCESS, LabelledLog, check_training_set
 from mapcli.model_store import (
     CLASSIFIER_FILE,
     ClassifierEntry,
@@ -49,53 +53,16 @@ from mapcli.model_store import (
     load_joblib,
     new_manifest,
     read_model,
-    sha256_bytes,
     utc_now,
     write_model,
     writer_lock,
 )
 from mapcli.pool import can_fork, forked_map
-from mapcli.runs import (
-    Run,
-    load_run,
-    run_from_bytes,
-    run_to_bytes,
-)
+from mapcli.runs import Run, load_run, run_to_bytes
 from mapcli.validation import confusion, leave_one_out
-from mapcli.wrench_models import (
-    AXES,
-    AxisGP,
-    InputScaling,
-    WrenchModel,
-    axis_columns,
-    constant_text,
-    embed_inputs,
-    fit_wrench_model,
-    is_constant,
-    job_count,
-    live_axes,
-)
-
-KERNEL = "theta0*exp(-theta1/2*(|dt|^2+|dx|^2+1-<q,q'>^2)) + sigma2*I"
-
+from mapcli.wrench_models import AXES, AxisGP, InputScaling, fit_wrench_model, job_count, live_axes
 
 # --- demos --------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Demo:
-    """A fitted demonstration as stored in a model directory."""
-
-    name: str
-    run: Run
-    model: WrenchModel
-    settings: IngestSettings
-    fingerprint: str  # sha256 of its wrench_model.joblib
-
-    @property
-    def axes(self) -> tuple[str, ...]:
-        """The modelled (live) wrench axes, e.g. ``("fx", "fy", "fz")``."""
-        return self.model.axis_names
 
 
 @dataclass(frozen=True)
@@ -112,57 +79,6 @@ class DemoFit:
     classifier_stale: bool  # True when the classifier was trained against this demo before
     elapsed_s: float
     dead_axes: tuple[str, ...] = ()  # constant in the demo, so not modelled
-
-
-def _wrench_model_payload(model: WrenchModel) -> dict[str, Any]:
-    return {
-        "kernel": KERNEL,
-        "scaling": asdict(model.scaling),
-        "axes": [asdict(axis) for axis in model.axes],
-    }
-
-
-def _wrench_model_from_payload(payload: Mapping[str, Any], run: Run,
-                               expected: Sequence[str]) -> WrenchModel:
-    """The stored GPs on the stored run; ``expected`` are the manifest's axes."""
-    scaling = InputScaling(**payload["scaling"])
-    axes = tuple(AxisGP(**axis) for axis in payload["axes"])
-    names = tuple(gp.axis for gp in axes)
-    if names != tuple(expected):
-        raise ModelError(f"the wrench model holds axes {' '.join(names) or '(none)'} but the "
-                         f"manifest lists {' '.join(expected) or '(none)'}")
-    try:
-        index = axis_columns(names)
-    except MapcliError:
-        raise ModelError(f"the wrench model holds axes {' '.join(names)}, not a subsequence "
-                         f"of {' '.join(AXES)}") from None
-    inputs = embed_inputs(run.t, run.position, run.orientation, scaling)
-    wrench = run.wrench if names == AXES else run.wrench[:, list(index)]
-    return WrenchModel(scaling=scaling, inputs=inputs, wrench=wrench, axes=axes)
-
-
-def load_demo(snapshot: ModelSnapshot, name: str) -> Demo:
-    """Rebuild a stored demo (its run and fitted GPs) without refitting."""
-    if name not in snapshot.demos:
-        known = ", ".join(sorted(snapshot.demos)) or "none"
-        raise ModelError(f"no demo named {name!r} (demos: {known})", path=snapshot.path,
-                         hint="pass --demo with one of them, or `mapcli fit-demo --name`")
-    run_rel, model_rel = demo_files(name)
-    try:
-        run = run_from_bytes(snapshot.files[run_rel], snapshot.path / run_rel)
-        payload = load_joblib(snapshot.files[model_rel], snapshot.path / model_rel)
-        try:
-            model = _wrench_model_from_payload(payload, run, snapshot.demos[name].axes or AXES)
-        except ModelError as exc:
-            raise ModelError(f"demo {name!r} is damaged: {exc.message}", path=snapshot.path,
-                             hint="re-fit it with `mapcli fit-demo`") from None
-        settings = IngestSettings.from_dict(snapshot.demos[name].ingest)
-    except MapcliError:
-        raise
-    except Exception as exc:  # a hash-valid but unloadable file: written by another tool
-        raise ModelError(f"demo {name!r} cannot be loaded ({type(exc).__name__})",
-                         path=snapshot.path, hint="re-fit it with `mapcli fit-demo`") from None
-    return Demo(name, run, model, settings, sha256_bytes(snapshot.files[model_rel]))
 
 
 def _read_existing(model_dir: Path) -> ModelSnapshot | None:
@@ -192,7 +108,7 @@ def fit_demo(model_dir: str | Path, source: str | Path, *, name: str = "default"
     run = load_run(source) if str(source).endswith(".npz") else ingest(source, settings,
                                                                        goal=goal)
     scaling = InputScaling.from_demo(run.t, run.position)
-    with _naming(source):
+    with naming(source):
         live = live_axes(run.wrench)
         model = fit_wrench_model(run.t, run.position, run.orientation, run.wrench, scaling,
                                  jobs=jobs, axes=live)
@@ -202,7 +118,7 @@ def fit_demo(model_dir: str | Path, source: str | Path, *, name: str = "default"
         manifest = existing.manifest if existing else new_manifest()
         run_rel, model_rel = demo_files(name)
         files[run_rel] = run_to_bytes(run)
-        files[model_rel] = dump_joblib(_wrench_model_payload(model))
+        files[model_rel] = dump_joblib(wrench_model_payload(model))
         now = utc_now()
         entry = DemoEntry(
             run=run_rel, wrench_model=model_rel, source=asdict(run.meta.source),
@@ -222,56 +138,6 @@ def fit_demo(model_dir: str | Path, source: str | Path, *, name: str = "default"
 def _check_name(name: str) -> None:
     if not name or not all(c.isalnum() or c in "-_." for c in name) or name.startswith("."):
         raise UsageError(f"bad demo name {name!r}", hint="use letters, digits, - _ and .")
-
-
-# --- features -----------------------------------------------------------------
-
-
-def run_features(demo: Demo, run: Run, kind: str, *, jobs: int | None = None) -> np.ndarray:
-    """Fit the run's GPs on the demo's axes with its input scaling; return the
-    (n_axes,) features, in ``demo.axes`` order.
-
-    Raises:
-        SensorFaultError: an axis live in the demo is constant in the run.
-    """
-    check_sensor(demo, run)
-    model = fit_wrench_model(run.t, run.position, run.orientation, run.wrench,
-                             demo.model.scaling, jobs=jobs, axes=demo.axes)
-    return similarity_features(demo.model, model, kind)
-
-
-def check_sensor(demo: Demo, run: Run) -> None:
-    """Refuse a run whose axis is constant where the demo's carried signal: a dead
-    channel, not a part to pass or fail.
-
-    Raises:
-        SensorFaultError: naming the dead axes and their values.
-    """
-    wrench = np.asarray(run.wrench, dtype=float)
-    dead = [(a, k) for a, k in zip(demo.axes, axis_columns(demo.axes), strict=True)
-            if is_constant(wrench[:, k])]
-    if dead:
-        raise SensorFaultError(tuple(a for a, _ in dead),
-                               tuple(constant_text(float(wrench[0, k])) for _, k in dead))
-
-
-def ignored_axes_with_signal(demo: Demo, run: Run) -> tuple[str, ...]:
-    """Axes constant in the demo (so not modelled) that carry signal in the run."""
-    wrench = np.asarray(run.wrench, dtype=float)
-    return tuple(a for k, a in enumerate(AXES)
-                 if a not in demo.axes and not is_constant(wrench[:, k]))
-
-
-@contextmanager
-def _naming(path: str | Path | None) -> Iterator[None]:
-    """Lets an error raised without a file (e.g. a FitError) name ``path``."""
-    try:
-        yield
-    except MapcliError as exc:
-        named = exc.naming(path)
-        if named is exc:
-            raise
-        raise named from None
 
 
 def _check_kind(kind: str) -> None:
@@ -308,11 +174,6 @@ def _display_path(path: Path) -> str:
         return str(path)
 
 
-MIN_RUNS_PER_CLASS = 2
-"""Fewer runs of a class and leave-one-out cannot judge the classifier: leaving one out
-would leave a single class to train on."""
-
-
 def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str = "default",
           kind: str = DEFAULT_FEATURE_KIND, jobs: int | None = None, recover: bool = False,
           progress: Callable[[LabelledLog], None] | None = None) -> TrainSummary:
@@ -320,22 +181,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
     from mapcli.classifier import fit_naive_bayes
 
     _check_kind(kind)
-    classes = {example.label for example in examples}
-    sources = {example.source for example in examples}
-    source = next(iter(sources)) if len(sources) == 1 else None  # the labels file, if one
-    if len(classes) < 2:
-        present = next(iter(classes), "none")
-        raise LabelsError(f"all {len(examples)} training runs are labelled {present!r}",
-                          path=source,
-                          hint="label at least one success and one failure run to train")
-    counts = {label: sum(example.label == label for example in examples)
-              for label in (SUCCESS, FAILURE)}
-    if min(counts.values()) < MIN_RUNS_PER_CLASS:  # leaving one out would leave one class
-        raise LabelsError(
-            f"{counts[SUCCESS]} success and {counts[FAILURE]} failure runs are too few: "
-            f"training needs at least {MIN_RUNS_PER_CLASS} runs of each class (leave-one-out "
-            "must still see both classes)", path=source,
-            hint="label more runs of the smaller class")
+    check_training_set(examples)
     started = time.perf_counter()
     directory = Path(model_dir)
     with writer_lock(directory):
@@ -350,8 +196,8 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
             name = example.demo or demo
             if name not in demos:
                 demos[name] = load_demo(snapshot, name)
-                _check_same_axes(demos, snapshot.path)
-            with _naming(example.path):
+                check_same_axes(demos, snapshot.path)
+            with naming(example.path):
                 run = prepare_run(example.path, demos[name], recover=recover)
                 rows.append(run_features(demos[name], run, kind, jobs=jobs))
             logs.append({"path": _display_path(example.path), "label": example.label, "demo": name,
@@ -395,17 +241,6 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                        for label in (SUCCESS, FAILURE)},
         elapsed_s=time.perf_counter() - started, axes=axes,
     )
-
-
-def _check_same_axes(demos: Mapping[str, Demo], model_dir: Path) -> None:
-    """One classifier weighs one feature per axis: every demo must model the same axes."""
-    (first, a), *others = demos.items()
-    for name, other in others:
-        if other.axes != a.axes:
-            raise ModelError(f"demo {name!r} models wrench axes {' '.join(other.axes)} but "
-                             f"demo {first!r} models {' '.join(a.axes)}", path=model_dir,
-                             hint="train one classifier per sensor setup: put demos with "
-                                  "different live axes in separate models")
 
 
 # --- assessment ---------------------------------------------------------------
@@ -465,19 +300,16 @@ class Assessor:
     def assess(self, path: str | Path, *, threshold: float = 0.5, jobs: int | None = None,
                recover: bool = False) -> Assessment:
         started = time.perf_counter()
-        with _naming(path):
+        with naming(path):
             run = prepare_run(path, self.demo, recover=recover)
             features = run_features(self.demo, run, self.feature_kind, jobs=jobs)
         p = float(self.classifier.p_success(features[None, :])[0])
         warnings = list(run.warnings)
         if run.meta.recovered:
             warnings.append("log was damaged: assessed what could be recovered (--recover)")
-        ignored = ignored_axes_with_signal(self.demo, run)
+        ignored = ignored_axes_warning(self.demo, run)
         if ignored:
-            one = len(ignored) == 1
-            warnings.append(f"wrench {'axis' if one else 'axes'} {' '.join(ignored)} "
-                            f"{'carries' if one else 'carry'} signal in this run but "
-                            f"{'was' if one else 'were'} constant in the demo: not assessed")
+            warnings.append(ignored)
         return Assessment(
             log=str(path), verdict="pass" if p >= threshold else "fail", p_success=p,
             features=tuple(float(v) for v in features), feature_kind=self.feature_kind,

@@ -1,5 +1,7 @@
 """Errors compose their own message; naming a file makes a new error, never edits one."""
 
+import pytest
+
 from mapcli.errors import FitError, SensorFaultError, TruncatedLogError, UnsafeModelFile
 
 
@@ -24,3 +26,12 @@ def test_subclasses_keep_their_own_arguments_when_named():
     assert isinstance(cut, TruncatedLogError) and cut.readable == 7
     unsafe = UnsafeModelFile("m/classifier.joblib", "it names posix.system")
     assert unsafe.naming("run.mcap") is unsafe  # its message names its own file
+
+
+def test_the_naming_block_names_the_file_of_an_error_raised_without_one():
+    from mapcli.errors import naming
+
+    with pytest.raises(FitError, match=r"^run\.mcap: constant wrench$"), naming("run.mcap"):
+        raise FitError("constant wrench")
+    with pytest.raises(FitError, match=r"^a\.mcap: constant wrench$"), naming("run.mcap"):
+        raise FitError("constant wrench", path="a.mcap")

@@ -1,0 +1,160 @@
+"""A fitted demonstration: its record, its stored form, and features against it.
+
+A demo is a normalized run and its wrench GPs (one per live axis), stored in the
+model directory as ``run.npz`` and ``wrench_model.joblib`` (:func:`wrench_model_payload`;
+rebuilt by :func:`load_demo` without refitting). A run is judged against a demo by
+fitting its own GPs on the demo's axes and input scaling (:func:`run_features`);
+a demo's live axis that is constant in the run is a sensor fault (:func:`check_sensor`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mapcli.errors import MapcliError, ModelError, SensorFaultError
+from mapcli.features import similarity_features
+from mapcli.ingest import IngestSettings
+from mapcli.model_store import ModelSnapshot, demo_files, load_joblib, sha256_bytes
+from mapcli.runs import Run, run_from_bytes
+from mapcli.wrench_models import (
+    AXES,
+    AxisGP,
+    InputScaling,
+    WrenchModel,
+    axis_columns,
+    constant_text,
+    embed_inputs,
+    fit_wrench_model,
+    is_constant,
+)
+
+KERNEL = "theta0*exp(-theta1/2*(|dt|^2+|dx|^2+1-<q,q'>^2)) + sigma2*I"
+
+
+@dataclass(frozen=True)
+class Demo:
+    """A fitted demonstration as stored in a model directory."""
+
+    name: str
+    run: Run
+    model: WrenchModel
+    settings: IngestSettings
+    fingerprint: str  # sha256 of its wrench_model.joblib
+
+    @property
+    def axes(self) -> tuple[str, ...]:
+        """The modelled (live) wrench axes, e.g. ``("fx", "fy", "fz")``."""
+        return self.model.axis_names
+
+
+def wrench_model_payload(model: WrenchModel) -> dict[str, Any]:
+    return {
+        "kernel": KERNEL,
+        "scaling": asdict(model.scaling),
+        "axes": [asdict(axis) for axis in model.axes],
+    }
+
+
+def _wrench_model_from_payload(payload: Mapping[str, Any], run: Run,
+                               expected: Sequence[str]) -> WrenchModel:
+    """The stored GPs on the stored run; ``expected`` are the manifest's axes."""
+    scaling = InputScaling(**payload["scaling"])
+    axes = tuple(AxisGP(**axis) for axis in payload["axes"])
+    names = tuple(gp.axis for gp in axes)
+    if names != tuple(expected):
+        raise ModelError(f"the wrench model holds axes {' '.join(names) or '(none)'} but the "
+                         f"manifest lists {' '.join(expected) or '(none)'}")
+    try:
+        index = axis_columns(names)
+    except MapcliError:
+        raise ModelError(f"the wrench model holds axes {' '.join(names)}, not a subsequence "
+                         f"of {' '.join(AXES)}") from None
+    inputs = embed_inputs(run.t, run.position, run.orientation, scaling)
+    wrench = run.wrench if names == AXES else run.wrench[:, list(index)]
+    return WrenchModel(scaling=scaling, inputs=inputs, wrench=wrench, axes=axes)
+
+
+def load_demo(snapshot: ModelSnapshot, name: str) -> Demo:
+    """Rebuild a stored demo (its run and fitted GPs) without refitting."""
+    if name not in snapshot.demos:
+        known = ", ".join(sorted(snapshot.demos)) or "none"
+        raise ModelError(f"no demo named {name!r} (demos: {known})", path=snapshot.path,
+                         hint="pass --demo with one of them, or `mapcli fit-demo --name`")
+    run_rel, model_rel = demo_files(name)
+    try:
+        run = run_from_bytes(snapshot.files[run_rel], snapshot.path / run_rel)
+        payload = load_joblib(snapshot.files[model_rel], snapshot.path / model_rel)
+        try:
+            model = _wrench_model_from_payload(payload, run, snapshot.demos[name].axes or AXES)
+        except ModelError as exc:
+            raise ModelError(f"demo {name!r} is damaged: {exc.message}", path=snapshot.path,
+                             hint="re-fit it with `mapcli fit-demo`") from None
+        settings = IngestSettings.from_dict(snapshot.demos[name].ingest)
+    except MapcliError:
+        raise
+    except Exception as exc:  # a hash-valid but unloadable file: written by another tool
+        raise ModelError(f"demo {name!r} cannot be loaded ({type(exc).__name__})",
+                         path=snapshot.path, hint="re-fit it with `mapcli fit-demo`") from None
+    return Demo(name, run, model, settings, sha256_bytes(snapshot.files[model_rel]))
+
+
+def run_features(demo: Demo, run: Run, kind: str, *, jobs: int | None = None) -> np.ndarray:
+    """Fit the run's GPs on the demo's axes with its input scaling; return the
+    (n_axes,) features, in ``demo.axes`` order.
+
+    Raises:
+        SensorFaultError: an axis live in the demo is constant in the run.
+    """
+    check_sensor(demo, run)
+    model = fit_wrench_model(run.t, run.position, run.orientation, run.wrench,
+                             demo.model.scaling, jobs=jobs, axes=demo.axes)
+    return similarity_features(demo.model, model, kind)
+
+
+def check_sensor(demo: Demo, run: Run) -> None:
+    """Refuse a run whose axis is constant where the demo's carried signal: a dead
+    channel, not a part to pass or fail.
+
+    Raises:
+        SensorFaultError: naming the dead axes and their values.
+    """
+    wrench = np.asarray(run.wrench, dtype=float)
+    dead = [(a, k) for a, k in zip(demo.axes, axis_columns(demo.axes), strict=True)
+            if is_constant(wrench[:, k])]
+    if dead:
+        raise SensorFaultError(tuple(a for a, _ in dead),
+                               tuple(constant_text(float(wrench[0, k])) for _, k in dead))
+
+
+def ignored_axes_with_signal(demo: Demo, run: Run) -> tuple[str, ...]:
+    """Axes constant in the demo (so not modelled) that carry signal in the run."""
+    wrench = np.asarray(run.wrench, dtype=float)
+    return tuple(a for k, a in enumerate(AXES)
+                 if a not in demo.axes and not is_constant(wrench[:, k]))
+
+
+def ignored_axes_warning(demo: Demo, run: Run) -> str | None:
+    """The warning for :func:`ignored_axes_with_signal`, or None when there are none."""
+    ignored = ignored_axes_with_signal(demo, run)
+    if not ignored:
+        return None
+    one = len(ignored) == 1
+    return (f"wrench {'axis' if one else 'axes'} {' '.join(ignored)} "
+            f"{'carries' if one else 'carry'} signal in this run but "
+            f"{'was' if one else 'were'} constant in the demo: not assessed")
+
+
+def check_same_axes(demos: Mapping[str, Demo], model_dir: Path) -> None:
+    """One classifier weighs one feature per axis: every demo must model the same axes."""
+    (first, a), *others = demos.items()
+    for name, other in others:
+        if other.axes != a.axes:
+            raise ModelError(f"demo {name!r} models wrench axes {' '.join(other.axes)} but "
+                             f"demo {first!r} models {' '.join(a.axes)}", path=model_dir,
+                             hint="train one classifier per sensor setup: put demos with "
+                                  "different live axes in separate models")
