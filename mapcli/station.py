@@ -11,10 +11,8 @@ the demo's live axes only, listed as ``"axes"`` in the demo's manifest entry (no
 such key: all six, which keeps six-axis models as they were). A run in which a
 live axis of the demo is constant is a sensor fault (:class:`SensorFaultError`).
 
-The demo record, its stored form and the features against it live in
-:mod:`mapcli.demos`; the model directory in :mod:`mapcli.model_store`; batches of
-logs are spread over :mod:`mapcli.pool`. Nothing here prints; every
-operator-facing problem is a :class:`MapcliError`.
+Demos live in :mod:`mapcli.demos`, the model directory in :mod:`mapcli.model_store`.
+Nothing here prints; every operator-facing problem is a :class:`MapcliError`.
 """
 
 from __future__ import annotations
