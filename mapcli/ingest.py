@@ -3,8 +3,9 @@
 ``ingest`` reads a log (``.mcap`` or a rosbag2 directory) into a normalized
 :class:`~mapcli.runs.Run`, optionally DTW-aligned to a reference run;
 ``prepare_run`` turns a log *or* a stored npz into a run aligned to a demo.
-Used by the CLI's ``ingest``, by :mod:`mapcli.station`, :mod:`mapcli.evaluation`
-and :mod:`mapcli.pictures` alike, so none of them reaches into another for it.
+Used by the CLI's ``ingest``, by :mod:`mapcli.station` and :mod:`mapcli.evaluation`
+alike, so none of them reaches into another for it (pictures draw the run that
+``assess`` returns and never ingest).
 """
 
 from __future__ import annotations
