@@ -59,9 +59,9 @@ def main() -> None:
     out: dict[str, float | int | str] = {"task": task}
     if task == "fit":
         n, repeats = int(sys.argv[2]), int(sys.argv[3])
+        from mapcli.ingest import IngestSettings, ingest
         from mapcli.model.gp import WrenchModel
         from mapcli.model.kernel import InputScaling
-        from mapcli.station import IngestSettings, ingest
 
         run = ingest(REPO / "sample_logs" / "square_snap_fit" / "dataset1" / "demo.mcap",
                      IngestSettings(samples=n))

@@ -14,6 +14,8 @@ Each message names the file, says what is wrong and what to do::
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from os import PathLike
 
 EXIT_TROUBLE = 2
@@ -48,6 +50,17 @@ class MapcliError(Exception):
             text = f"{text}; {self.hint}"
         return " ".join(text.split())  # always one line
 
+    def naming(self, path: str | PathLike[str] | None) -> MapcliError:
+        """This error, naming ``path`` if it names no file yet (e.g. a :class:`FitError`
+        raised deep inside a fit that never saw the log); a new error, not this one edited."""
+        if self.path is not None or path is None:
+            return self
+        return self._at(str(path))
+
+    def _at(self, path: str) -> MapcliError:
+        """The same error about ``path``; a subclass with its own arguments overrides it."""
+        return type(self)(self.message, path=path, hint=self.hint)
+
 
 class UsageError(MapcliError):
     """A bad option value (e.g. a malformed ``--goal``)."""
@@ -80,6 +93,9 @@ class TruncatedLogError(LogError):
         self.readable = readable
         super().__init__(message, path=path, hint=hint)
 
+    def _at(self, path: str) -> MapcliError:
+        return TruncatedLogError(self.message, readable=self.readable, path=path, hint=self.hint)
+
 
 class StreamError(MapcliError):
     """No usable wrench/pose stream, or several and no flag to choose."""
@@ -101,11 +117,15 @@ class SensorFaultError(RunError):
     def __init__(self, axes: tuple[str, ...], values: tuple[str, ...], *,
                  path: str | PathLike[str] | None = None) -> None:
         self.axes = axes
+        self.values = values
         one = len(axes) == 1
         super().__init__(
             f"wrench {'axis' if one else 'axes'} {', '.join(axes)} {'is' if one else 'are'} "
             f"constant ({', '.join(values)}) in this run but carried signal in the demo: "
             "check the force/torque sensor", path=path)
+
+    def _at(self, path: str) -> MapcliError:
+        return SensorFaultError(self.axes, self.values, path=path)
 
 
 class FitError(MapcliError):
@@ -118,6 +138,10 @@ class LabelsError(MapcliError):
 
 class ModelError(MapcliError):
     """A model directory that is missing, damaged, stale or of another version."""
+
+
+class ModelSwappedError(ModelError):
+    """A model read that raced a writer's swap of the directory: worth reading again."""
 
 
 class UnsafeModelFile(ModelError):
@@ -135,3 +159,22 @@ class UnsafeModelFile(ModelError):
         super().__init__(f"{path} holds a pickled object that is not model data{what}; "
                          "refusing to load it",
                          hint="re-create the model with `mapcli fit-demo` and `mapcli train`")
+
+    def _at(self, path: str) -> MapcliError:
+        return self  # its message names its file already
+
+
+class ReportError(MapcliError):
+    """A report picture that cannot be drawn or written."""
+
+
+@contextmanager
+def naming(path: str | PathLike[str] | None) -> Iterator[None]:
+    """Lets an error raised without a file (e.g. a :class:`FitError`) name ``path``."""
+    try:
+        yield
+    except MapcliError as exc:
+        named = exc.naming(path)
+        if named is exc:
+            raise
+        raise named from None

@@ -11,110 +11,64 @@ the demo's live axes only, listed as ``"axes"`` in the demo's manifest entry (no
 such key: all six, which keeps six-axis models as they were). A run in which a
 live axis of the demo is constant is a sensor fault (:class:`SensorFaultError`).
 
+Demos live in :mod:`mapcli.demos`, the model directory in :mod:`mapcli.model_store`.
 Nothing here prints; every operator-facing problem is a :class:`MapcliError`.
 """
 
 from __future__ import annotations
 
-import os
-import sys
+import functools
 import time
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from contextlib import contextmanager, suppress
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from mapcli import __version__
-from mapcli.alignment import align_run
 from mapcli.classifier import NaiveBayes
+from mapcli.demos import (
+    Demo,
+    check_same_axes,
+    ignored_axes_warning,
+    load_demo,
+    run_features,
+)
 from mapcli.errors import (
-    LabelsError,
     MapcliError,
     ModelError,
-    SensorFaultError,
     UnknownFeatureKind,
     UnsafeModelFile,
     UsageError,
+    naming,
 )
-from mapcli.features import DEFAULT_FEATURE_KIND, check_feature_kind, similarity_features
-from mapcli.labels import FAILURE, SUCCESS, LabelledLog
-from mapcli.model.axes import AXES, axis_columns, constant_text, is_constant, live_axes
+from mapcli.features import DEFAULT_FEATURE_KIND, check_feature_kind
+from mapcli.ingest import IngestSettings, ingest, prepare_run
+from mapcli.labels import FAILURE, SUCCESS, LabelledLog, check_training_set
+from mapcli.model.axes import AXES, live_axes
 from mapcli.model.gp import AxisGP, WrenchModel
 from mapcli.model.kernel import KERNEL, InputScaling
 from mapcli.model.numerics import job_count
 from mapcli.model_store import (
     CLASSIFIER_FILE,
+    ClassifierEntry,
+    DemoEntry,
     ModelSnapshot,
     demo_files,
     dump_joblib,
     load_joblib,
     new_manifest,
     read_model,
-    sha256_bytes,
     utc_now,
     write_model,
     writer_lock,
 )
-from mapcli.runs import (
-    DEFAULT_SAMPLES,
-    Run,
-    load_run,
-    normalize_streams,
-    run_from_bytes,
-    run_to_bytes,
-)
-
-
-@dataclass(frozen=True)
-class IngestSettings:
-    """How logs are turned into runs; stored per demo and reused for every run."""
-
-    samples: int = DEFAULT_SAMPLES
-    time_base: str | None = None
-    wrench_topic: str | None = None
-    pose_topic: str | None = None
-    goal_topic: str | None = None
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> IngestSettings:
-        return cls(**{k: data.get(k) for k in ("time_base", "wrench_topic", "pose_topic",
-                                                "goal_topic")},
-                   samples=int(data.get("samples", DEFAULT_SAMPLES)))
-
-
-def ingest(path: str | Path, settings: IngestSettings = IngestSettings(), *,
-           goal: np.ndarray | None = None, recover: bool = False,
-           align_to: Run | None = None) -> Run:
-    """Read a log (``.mcap`` or rosbag2 dir) into a normalized run, optionally DTW-aligned."""
-    from mapcli.logs import read_log
-
-    streams = read_log(path, wrench_topic=settings.wrench_topic, pose_topic=settings.pose_topic,
-                       goal_topic=settings.goal_topic, time_base=settings.time_base,
-                       recover=recover)
-    run = normalize_streams(streams, samples=settings.samples, goal=goal)
-    return align_run(run, align_to) if align_to is not None else run
-
+from mapcli.pool import can_fork, forked_map
+from mapcli.runs import Run, load_run, run_to_bytes
+from mapcli.validation import confusion, leave_one_out
 
 # --- demos --------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Demo:
-    """A fitted demonstration as stored in a model directory."""
-
-    name: str
-    run: Run
-    model: WrenchModel
-    settings: IngestSettings
-    fingerprint: str  # sha256 of its wrench_model.joblib
-
-    @property
-    def axes(self) -> tuple[str, ...]:
-        """The modelled (live) wrench axes, e.g. ``("fx", "fy", "fz")``."""
-        return self.model.axis_names
 
 
 @dataclass(frozen=True)
@@ -131,39 +85,6 @@ class DemoFit:
     classifier_stale: bool  # True when the classifier was trained against this demo before
     elapsed_s: float
     dead_axes: tuple[str, ...] = ()  # constant in the demo, so not modelled
-
-
-def _manifest_axes(entry: Mapping[str, Any]) -> tuple[str, ...]:
-    """A demo's live axes from its manifest entry; no ``axes`` key means all six."""
-    axes = entry.get("axes", AXES)
-    if not isinstance(axes, list | tuple) or not all(isinstance(a, str) for a in axes):
-        raise ModelError(f"manifest.json lists the demo's axes as {axes!r}")
-    return tuple(axes)
-
-
-def load_demo(snapshot: ModelSnapshot, name: str) -> Demo:
-    """Rebuild a stored demo (its run and fitted GPs) without refitting."""
-    if name not in snapshot.demos:
-        known = ", ".join(sorted(snapshot.demos)) or "none"
-        raise ModelError(f"no demo named {name!r} (demos: {known})", path=snapshot.path,
-                         hint="pass --demo with one of them, or `mapcli fit-demo --name`")
-    run_rel, model_rel = demo_files(name)
-    try:
-        run = run_from_bytes(snapshot.files[run_rel], snapshot.path / run_rel)
-        payload = load_joblib(snapshot.files[model_rel], snapshot.path / model_rel)
-        try:
-            model = WrenchModel.from_dict(payload, run.t, run.position, run.orientation,
-                                          run.wrench, _manifest_axes(snapshot.demos[name]))
-        except ModelError as exc:
-            raise ModelError(f"demo {name!r} is damaged: {exc.message}", path=snapshot.path,
-                             hint="re-fit it with `mapcli fit-demo`") from None
-        settings = IngestSettings.from_dict(snapshot.demos[name].get("ingest") or {})
-    except MapcliError:
-        raise
-    except Exception as exc:  # a hash-valid but unloadable file: written by another tool
-        raise ModelError(f"demo {name!r} cannot be loaded ({type(exc).__name__})",
-                         path=snapshot.path, hint="re-fit it with `mapcli fit-demo`") from None
-    return Demo(name, run, model, settings, sha256_bytes(snapshot.files[model_rel]))
 
 
 def _read_existing(model_dir: Path) -> ModelSnapshot | None:
@@ -193,39 +114,27 @@ def fit_demo(model_dir: str | Path, source: str | Path, *, name: str = "default"
     run = load_run(source) if str(source).endswith(".npz") else ingest(source, settings,
                                                                        goal=goal)
     scaling = InputScaling.from_demo(run.t, run.position)
-    with _naming(source):
+    with naming(source):
         live = live_axes(run.wrench)
         model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench, scaling,
                                 jobs=jobs, axes=live)
     with writer_lock(directory):
         existing = _read_existing(directory)  # again: another writer may have swapped it
         files = dict(existing.files) if existing else {}
-        manifest = dict(existing.manifest) if existing else new_manifest()
+        manifest = existing.manifest if existing else new_manifest()
         run_rel, model_rel = demo_files(name)
         files[run_rel] = run_to_bytes(run)
         files[model_rel] = dump_joblib(model.to_dict())
         now = utc_now()
-        manifest["created"] = manifest.get("created") or now
-        manifest["updated"] = now
-        manifest["mapcli_version"] = __version__
-        manifest["ingest"] = asdict(settings)
-        demos = dict(manifest.get("demos", {}))
-        demos[name] = {
-            "run": run_rel,
-            "wrench_model": model_rel,
-            "source": dict(run.meta.get("source", {})),
-            "goal_source": run.meta.get("goal", {}).get("source"),
-            "ingest": asdict(settings),
-            "n_steps": run.n_steps,
-            "scaling": asdict(scaling),
-            "kernel": KERNEL.name,
-            "fitted": now,
-        }
-        if live != AXES:  # only then: six-axis entries stay as they always were
-            demos[name]["axes"] = list(live)
-        manifest["demos"] = demos
-        classifier = manifest.get("classifier")
-        stale = bool(classifier and name in classifier.get("trained_against", {}))
+        entry = DemoEntry(
+            run=run_rel, wrench_model=model_rel, source=asdict(run.meta.source),
+            goal_source=run.meta.goal.source if run.meta.goal else None, ingest=asdict(settings),
+            n_steps=run.n_steps, scaling=asdict(scaling), kernel=KERNEL.name, fitted=now,
+            axes=live if live != AXES else None)  # six-axis entries stay as they always were
+        manifest = replace(manifest, created=manifest.created or now, updated=now,
+                           mapcli_version=__version__, ingest=asdict(settings),
+                           demos={**manifest.demos, name: entry})
+        stale = bool(manifest.classifier and name in manifest.classifier.trained_against)
         write_model(directory, manifest, files)
     return DemoFit(name, directory, str(source), run.n_steps, scaling, model.axes,
                    run.warnings, stale, time.perf_counter() - started,
@@ -237,67 +146,6 @@ def _check_name(name: str) -> None:
         raise UsageError(f"bad demo name {name!r}", hint="use letters, digits, - _ and .")
 
 
-# --- features -----------------------------------------------------------------
-
-
-def prepare_run(path: str | Path, demo: Demo, *, recover: bool = False) -> Run:
-    """A log or npz as a run aligned to ``demo`` (ingested with the demo's settings)."""
-    text = str(path)
-    if text.endswith(".npz"):
-        run = load_run(path)
-        alignment = run.meta.get("alignment") or {}
-        ref_sha = alignment.get("reference", {}).get("sha256")
-        demo_sha = demo.run.meta.get("source", {}).get("sha256")
-        if run.n_steps == demo.run.n_steps and ref_sha is not None and ref_sha == demo_sha:
-            return run
-        return align_run(run, demo.run)
-    return ingest(path, demo.settings, recover=recover, align_to=demo.run)
-
-
-def run_features(demo: Demo, run: Run, kind: str, *, jobs: int | None = None) -> np.ndarray:
-    """Fit the run's GPs on the demo's axes with its input scaling; return the
-    (n_axes,) features, in ``demo.axes`` order.
-
-    Raises:
-        SensorFaultError: an axis live in the demo is constant in the run.
-    """
-    check_sensor(demo, run)
-    model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench,
-                            demo.model.scaling, jobs=jobs, axes=demo.axes)
-    return similarity_features(demo.model, model, kind)
-
-
-def check_sensor(demo: Demo, run: Run) -> None:
-    """Refuse a run whose axis is constant where the demo's carried signal: a dead
-    channel, not a part to pass or fail.
-
-    Raises:
-        SensorFaultError: naming the dead axes and their values.
-    """
-    wrench = np.asarray(run.wrench, dtype=float)
-    dead = [(a, k) for a, k in zip(demo.axes, axis_columns(demo.axes), strict=True)
-            if is_constant(wrench[:, k])]
-    if dead:
-        raise SensorFaultError(tuple(a for a, _ in dead),
-                               tuple(constant_text(float(wrench[0, k])) for _, k in dead))
-
-
-def ignored_axes_with_signal(demo: Demo, run: Run) -> tuple[str, ...]:
-    """Axes constant in the demo (so not modelled) that carry signal in the run."""
-    wrench = np.asarray(run.wrench, dtype=float)
-    return tuple(a for k, a in enumerate(AXES)
-                 if a not in demo.axes and not is_constant(wrench[:, k]))
-
-
-@contextmanager
-def _naming(path: str | Path | None) -> Iterator[None]:
-    """Lets an error raised without a file (e.g. a FitError) name ``path``."""
-    try:
-        yield
-    except MapcliError as exc:
-        if exc.path is None and path is not None:
-            exc.path = str(path)
-        raise
 
 
 # --- training -----------------------------------------------------------------
@@ -328,35 +176,6 @@ def _display_path(path: Path) -> str:
         return str(path)
 
 
-def leave_one_out(features: np.ndarray, labels: Sequence[str]) -> np.ndarray:
-    """p(success) of each example from a classifier trained on all the others. (n,)"""
-    from mapcli.classifier import fit_naive_bayes
-
-    labels = list(labels)
-    out = np.full(len(labels), np.nan)
-    for i in range(len(labels)):
-        keep = [j for j in range(len(labels)) if j != i]
-        rest = [labels[j] for j in keep]
-        if len(set(rest)) < 2:
-            out[i] = 1.0 if rest[0] == SUCCESS else 0.0
-            continue
-        out[i] = fit_naive_bayes(features[keep], rest).p_success(features[i : i + 1])[0]
-    return out
-
-
-def confusion(labels: Sequence[str], p_success: np.ndarray, threshold: float = 0.5) -> np.ndarray:
-    """(2, 2) counts: rows actual success/failure, columns predicted success/failure."""
-    actual = np.array([label == SUCCESS for label in labels])
-    predicted = p_success >= threshold
-    return np.array([[np.sum(actual & predicted), np.sum(actual & ~predicted)],
-                     [np.sum(~actual & predicted), np.sum(~actual & ~predicted)]])
-
-
-MIN_RUNS_PER_CLASS = 2
-"""Fewer runs of a class and leave-one-out cannot judge the classifier: leaving one out
-would leave a single class to train on."""
-
-
 def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str = "default",
           kind: str = DEFAULT_FEATURE_KIND, jobs: int | None = None, recover: bool = False,
           progress: Callable[[LabelledLog], None] | None = None) -> TrainSummary:
@@ -364,22 +183,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
     from mapcli.classifier import fit_naive_bayes
 
     check_feature_kind(kind)
-    classes = {example.label for example in examples}
-    sources = {example.source for example in examples}
-    source = next(iter(sources)) if len(sources) == 1 else None  # the labels file, if one
-    if len(classes) < 2:
-        present = next(iter(classes), "none")
-        raise LabelsError(f"all {len(examples)} training runs are labelled {present!r}",
-                          path=source,
-                          hint="label at least one success and one failure run to train")
-    counts = {label: sum(example.label == label for example in examples)
-              for label in (SUCCESS, FAILURE)}
-    if min(counts.values()) < MIN_RUNS_PER_CLASS:  # leaving one out would leave one class
-        raise LabelsError(
-            f"{counts[SUCCESS]} success and {counts[FAILURE]} failure runs are too few: "
-            f"training needs at least {MIN_RUNS_PER_CLASS} runs of each class (leave-one-out "
-            "must still see both classes)", path=source,
-            hint="label more runs of the smaller class")
+    check_training_set(examples)
     started = time.perf_counter()
     directory = Path(model_dir)
     with writer_lock(directory):
@@ -394,12 +198,12 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
             name = example.demo or demo
             if name not in demos:
                 demos[name] = load_demo(snapshot, name)
-                _check_same_axes(demos, snapshot.path)
-            with _naming(example.path):
+                check_same_axes(demos, snapshot.path)
+            with naming(example.path):
                 run = prepare_run(example.path, demos[name], recover=recover)
                 rows.append(run_features(demos[name], run, kind, jobs=jobs))
             logs.append({"path": _display_path(example.path), "label": example.label, "demo": name,
-                         "sha256": run.meta.get("source", {}).get("sha256")})
+                         "sha256": run.meta.source.sha256})
             if progress is not None:
                 progress(example)
         labels = [example.label for example in examples]
@@ -419,19 +223,14 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
         }
         files = dict(snapshot.files)
         files[CLASSIFIER_FILE] = dump_joblib(classifier_payload)
-        manifest = dict(snapshot.manifest)
         now = utc_now()
-        manifest["updated"] = now
-        manifest["classifier"] = {
-            "file": CLASSIFIER_FILE,
-            "feature_kind": kind,
-            "default_demo": demo,
-            "trained_against": {name: d.fingerprint for name, d in sorted(demos.items())},
-            "n_success": labels.count(SUCCESS),
-            "n_failure": labels.count(FAILURE),
-            "loo_accuracy": float(np.mean((loo >= 0.5) == (np.array(labels) == SUCCESS))),
-            "trained": now,
-        }
+        classifier = ClassifierEntry(
+            file=CLASSIFIER_FILE, feature_kind=kind, default_demo=demo,
+            trained_against={name: d.fingerprint for name, d in sorted(demos.items())},
+            n_success=labels.count(SUCCESS), n_failure=labels.count(FAILURE),
+            loo_accuracy=float(np.mean((loo >= 0.5) == (np.array(labels) == SUCCESS))),
+            trained=now)
+        manifest = replace(snapshot.manifest, updated=now, classifier=classifier)
         write_model(directory, manifest, files)
     actual = np.array(labels) == SUCCESS
     return TrainSummary(
@@ -444,17 +243,6 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                        for label in (SUCCESS, FAILURE)},
         elapsed_s=time.perf_counter() - started, axes=axes,
     )
-
-
-def _check_same_axes(demos: Mapping[str, Demo], model_dir: Path) -> None:
-    """One classifier weighs one feature per axis: every demo must model the same axes."""
-    (first, a), *others = demos.items()
-    for name, other in others:
-        if other.axes != a.axes:
-            raise ModelError(f"demo {name!r} models wrench axes {' '.join(other.axes)} but "
-                             f"demo {first!r} models {' '.join(a.axes)}", path=model_dir,
-                             hint="train one classifier per sensor setup: put demos with "
-                                  "different live axes in separate models")
 
 
 # --- assessment ---------------------------------------------------------------
@@ -474,6 +262,8 @@ class Assessment:
     elapsed_s: float
     warnings: tuple[str, ...]
     axes: tuple[str, ...] = AXES  # the demo's live (modelled) axes
+    run: Run | None = field(default=None, repr=False, compare=False)
+    """The run as assessed (aligned to the demo): what a report picture draws."""
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -512,25 +302,22 @@ class Assessor:
     def assess(self, path: str | Path, *, threshold: float = 0.5, jobs: int | None = None,
                recover: bool = False) -> Assessment:
         started = time.perf_counter()
-        with _naming(path):
+        with naming(path):
             run = prepare_run(path, self.demo, recover=recover)
             features = run_features(self.demo, run, self.feature_kind, jobs=jobs)
         p = float(self.classifier.p_success(features[None, :])[0])
         warnings = list(run.warnings)
-        if run.meta.get("recovered"):
+        if run.meta.recovered:
             warnings.append("log was damaged: assessed what could be recovered (--recover)")
-        ignored = ignored_axes_with_signal(self.demo, run)
+        ignored = ignored_axes_warning(self.demo, run)
         if ignored:
-            one = len(ignored) == 1
-            warnings.append(f"wrench {'axis' if one else 'axes'} {' '.join(ignored)} "
-                            f"{'carries' if one else 'carry'} signal in this run but "
-                            f"{'was' if one else 'were'} constant in the demo: not assessed")
+            warnings.append(ignored)
         return Assessment(
             log=str(path), verdict="pass" if p >= threshold else "fail", p_success=p,
             features=tuple(float(v) for v in features), feature_kind=self.feature_kind,
             demo=self.demo.name, model=str(self.model_dir),
             elapsed_s=time.perf_counter() - started, warnings=tuple(warnings),
-            axes=self.demo.axes)
+            axes=self.demo.axes, run=run)
 
 
 def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor:
@@ -545,13 +332,10 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
     if not entry:
         raise ModelError("model has no classifier yet", path=snapshot.path,
                          hint="run `mapcli train` first")
-    name = demo or str(entry.get("default_demo", "default"))
+    name = demo or entry.default_demo
     loaded = load_demo(snapshot, name)
-    trained = entry.get("trained_against") or {}
+    trained = entry.trained_against
     retrain = "retrain: run `mapcli train` again"
-    if not isinstance(trained, dict):
-        raise ModelError("manifest.json has a malformed classifier entry", path=snapshot.path,
-                         hint=retrain)
     if name in trained and trained[name] != loaded.fingerprint:
         raise ModelError(f"demo {name!r} was re-fitted after the classifier was trained",
                          path=snapshot.path, hint=retrain)
@@ -571,9 +355,9 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
         raise ModelError(f"the classifier was trained on features of unknown kind {kind!r} "
                          f"(this mapcli computes {', '.join(exc.known)})",
                          path=snapshot.path, hint=retrain) from None
-    if kind != entry.get("feature_kind"):
+    if kind != entry.feature_kind:
         raise ModelError(f"the classifier was trained on {kind!r} features but the manifest "
-                         f"says {entry.get('feature_kind')!r}", path=snapshot.path, hint=retrain)
+                         f"says {entry.feature_kind!r}", path=snapshot.path, hint=retrain)
     if classifier.theta.shape[1] != len(axes):
         raise ModelError(f"the classifier was trained on {classifier.theta.shape[1]} features "
                          f"per run, this mapcli computes {len(axes)}"
@@ -586,14 +370,9 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
     return Assessor(Path(model_dir), loaded, classifier, kind)
 
 
-# A batch of at least this many logs is spread over worker processes (one per job). On
-# the 2-core build machine a 100-log batch went from 9.8-11.7 to 21.3 parts/s
-# (docs/performance.md, figure 4); for a few logs
-# the workers' start-up (a fork, ~10 ms each) is not worth it, and one log never uses them.
+# A batch of at least this many logs is spread over worker processes (one per job); for
+# a few logs the workers' start-up is not worth it (docs/performance.md, figure 4).
 PARALLEL_MIN_LOGS = 8
-
-_worker_assessor: Assessor | None = None  # set in each worker process by _start_worker
-_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
 def assess_logs(assessor: Assessor, logs: Iterable[str | Path], *, threshold: float = 0.5,
@@ -603,66 +382,24 @@ def assess_logs(assessor: Assessor, logs: Iterable[str | Path], *, threshold: fl
 
     With ``jobs`` >= 2 (default: the number of cores) and at least
     :data:`PARALLEL_MIN_LOGS` logs, the logs are assessed by ``jobs`` forked worker
-    processes that share the already loaded (and verified) model, each fitting
-    with one thread. Results are the same, bit for bit, as assessing one by one
-    (the fits are deterministic whatever the thread count); only ``elapsed_s``
-    differs. Off Linux the logs are assessed one by one.
+    processes (:mod:`mapcli.pool`) that share the already loaded (and verified)
+    model, each fitting with one thread. Results are the same, bit for bit, as
+    assessing one by one (the fits are deterministic whatever the thread count);
+    only ``elapsed_s`` differs. Off Linux the logs are assessed one by one.
     """
     logs = list(logs)
     workers = min(job_count(jobs), len(logs))
-    if workers < 2 or len(logs) < PARALLEL_MIN_LOGS or not _can_fork():
+    if workers < 2 or len(logs) < PARALLEL_MIN_LOGS or not can_fork():
         for log in logs:
-            yield _assess_or_fail(assessor, log, threshold, jobs, recover)
+            yield _assess_or_fail(assessor, log, threshold=threshold, jobs=jobs, recover=recover)
         return
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    context = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context,
-                             initializer=_start_worker,
-                             initargs=(assessor, os.getpid())) as pool:
-        futures = [pool.submit(_assess_in_worker, log, threshold, recover) for log in logs]
-        try:
-            for future in futures:
-                yield future.result()
-        finally:
-            for future in futures:
-                future.cancel()
+    yield from forked_map(functools.partial(_assess_or_fail, assessor, threshold=threshold,
+                                            jobs=1, recover=recover), logs, workers)
 
 
-def _assess_or_fail(assessor: Assessor, log: str | Path, threshold: float, jobs: int | None,
+def _assess_or_fail(assessor: Assessor, log: str | Path, *, threshold: float, jobs: int | None,
                     recover: bool) -> Assessment | AssessFailure:
     try:
         return assessor.assess(log, threshold=threshold, jobs=jobs, recover=recover)
     except MapcliError as exc:
         return AssessFailure(str(log), str(exc))
-
-
-def _can_fork() -> bool:
-    """Linux only: fork is unsafe with macOS system libraries, and the workers rely on
-    ``PR_SET_PDEATHSIG`` to die with a killed parent."""
-    import multiprocessing
-
-    return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
-
-
-def _start_worker(assessor: Assessor, parent: int) -> None:
-    """Worker set-up: keep the model; the parent handles Ctrl-C (and stops the workers);
-    die with the parent, so a station script's timeout that kills mapcli leaves no
-    orphaned workers behind (Linux ``PR_SET_PDEATHSIG``)."""
-    import ctypes
-    import signal
-
-    global _worker_assessor
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    with suppress(OSError, AttributeError):  # a libc without prctl: nothing to arm
-        ctypes.CDLL(None).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
-    if os.getppid() != parent:  # the parent died before prctl took effect
-        os._exit(1)
-    _worker_assessor = assessor
-
-
-def _assess_in_worker(log: str | Path, threshold: float,
-                      recover: bool) -> Assessment | AssessFailure:
-    assert _worker_assessor is not None, "worker not started by assess_logs"
-    return _assess_or_fail(_worker_assessor, log, threshold, 1, recover)

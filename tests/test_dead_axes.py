@@ -245,7 +245,7 @@ def test_a_six_axis_model_records_no_axes_and_says_all_six(toy_model: Path) -> N
 
 def test_report_pictures_of_a_three_axis_model(model: Path, logs: Path, tmp_path: Path) -> None:
     pytest.importorskip("matplotlib")
-    from mapcli.report import assessment_view, training_set
+    from mapcli.pictures import assessment_view, training_set
     from mapcli.station import load_assessor
 
     pictures = tmp_path / "pictures"

@@ -7,16 +7,14 @@ import pytest
 
 from mapcli.errors import LogError, ModelError, UsageError
 from mapcli.features import DEFAULT_FEATURE_KIND
+from mapcli.ingest import IngestSettings, ingest, prepare_run
 from mapcli.labels import LabelledLog, read_labels
 from mapcli.model_store import read_model
 from mapcli.station import (
     AssessFailure,
-    IngestSettings,
     assess_logs,
     fit_demo,
-    ingest,
     load_assessor,
-    prepare_run,
     train,
 )
 
@@ -42,10 +40,10 @@ def test_assess_separates_toy_successes_from_failures(toy_model, toy_dataset):
 def test_manifest_records_settings_demos_and_hashes(toy_model):
     snap = read_model(toy_model)
     m = snap.manifest
-    assert m["demos"]["default"]["ingest"]["samples"] == 40
-    assert m["classifier"]["feature_kind"] == "predictive"
-    assert m["classifier"]["n_success"] == 4 and m["classifier"]["n_failure"] == 4
-    assert set(m["files"]) == {"classifier.joblib", "demos/default/run.npz",
+    assert m.demos["default"].ingest["samples"] == 40
+    assert m.classifier is not None and m.classifier.feature_kind == "predictive"
+    assert m.classifier.n_success == 4 and m.classifier.n_failure == 4
+    assert set(m.files) == {"classifier.joblib", "demos/default/run.npz",
                                "demos/default/wrench_model.joblib"}
 
 
@@ -147,4 +145,4 @@ def test_ingest_then_align_gives_the_demo_steps(toy_dataset):
     run = ingest(toy_dataset / "rep_01.mcap", IngestSettings(samples=55), align_to=demo)
     assert run.n_steps == 40
     np.testing.assert_array_equal(run.t, demo.t)
-    assert run.meta["alignment"]["own_steps"] == 55
+    assert run.meta.alignment.own_steps == 55

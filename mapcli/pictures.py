@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from mapcli.errors import MapcliError, ModelError, UnsafeModelFile, UsageError
+from mapcli.errors import ModelError, ReportError, UnsafeModelFile, UsageError
 from mapcli.labels import FAILURE, SUCCESS
 from mapcli.model.axes import AXES, axis_columns
 from mapcli.model.gp import WrenchModel
@@ -51,10 +51,6 @@ SUCCESS_COLOUR, FAILURE_COLOUR = "#009e73", "#d55e00"
 DEMO_COLOUR, RUN_COLOUR = "#0072b2", "#111111"
 FIGSIZE_IN, DPI = (16.0, 9.0), 120  # 1920 x 1080 px: a station screen
 _JITTER_SEED = 0
-
-
-class ReportError(MapcliError):
-    """A report picture that cannot be drawn or written."""
 
 
 def require_matplotlib() -> None:
@@ -203,24 +199,21 @@ def axis_votes(classifier: Any, features: Sequence[float]) -> np.ndarray:
     return np.asarray(log_normal[s] - log_normal[f])
 
 
-def assessment_view(assessor: Any, assessment: Any, *, threshold: float, recover: bool = False,
+def assessment_view(assessor: Any, assessment: Any, *, threshold: float,
                     training: TrainingSet | None = None, band: DemoBand | None = None
                     ) -> AssessView:
-    """Recompute what a picture of ``assessment`` needs (the aligned run: ingest and DTW).
+    """What a picture of ``assessment`` needs, from the aligned run it carries (no re-ingest).
 
     Args:
         assessor: the :class:`~mapcli.station.Assessor` that made ``assessment``.
         assessment: its :class:`~mapcli.station.Assessment`.
         threshold: the verdict threshold used.
-        recover: as passed to the assessment.
         training, band: reuse these across logs (they depend on the model only).
     """
-    from mapcli.station import prepare_run
-
     demo = assessor.demo
-    run = prepare_run(assessment.log, demo, recover=recover)
-    alignment = run.meta.get("alignment") or {}
-    cost = alignment.get("dtw_mean_cost_m")
+    run = assessment.run
+    assert run is not None, "an Assessment made by Assessor.assess carries its run"
+    cost = run.meta.alignment.dtw_mean_cost_m if run.meta.alignment is not None else None
     wrench = np.asarray(run.wrench)
     return AssessView(
         assessment=assessment, threshold=threshold,
