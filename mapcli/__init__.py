@@ -34,6 +34,7 @@ station -> CLI (docs/architecture.md). Every module:
     evaluation    ``mapcli evaluate``: the seed's protocols over datasets, cached features
   CLI and presentation
     cli           the thin command-line layer over all of the above (the only printer)
+    cli_parsing   how the command line parses: shared options, one-line usage errors
     tables        terminal tables and Markdown of results
     pictures      report pictures (PNG) for a QA station screen
     errors        the errors the library raises; each composes its one-line message

@@ -29,60 +29,35 @@ from typing import Annotated, Any, NoReturn
 
 import typer
 from typer._click import exceptions as click_errors  # typer >= 0.29 vendors click here
-from typer.core import TyperCommand, TyperGroup
 
 from mapcli import __version__
+from mapcli.cli_parsing import (
+    AssessJobs,
+    Command,
+    GoalOpt,
+    GoalTopic,
+    Group,
+    Jobs,
+    ModelDir,
+    PoseTopic,
+    Recover,
+    ReportDir,
+    Samples,
+    TimeBase,
+    WrenchTopic,
+    at_least,
+    check_time_base,
+    probability,
+    usage_message,
+)
 from mapcli.errors import EXIT_TROUBLE, MapcliError, UsageError
 
 EXIT_FAILED = 1
 EXIT_BUG = 3
 
-class _Command(TyperCommand):
-    """A command whose usage line and help name arguments plainly: ``LOG...``, ``[LABELS]``."""
-
-    def collect_usage_pieces(self, ctx: Any) -> list[str]:
-        pieces = [self.options_metavar] if self.options_metavar else []
-        for param in self.get_params(ctx):
-            if param.param_type_name == "argument":
-                name = _argument_name(param)
-                pieces.append(name if param.required else f"[{name}]")
-        return pieces
-
-    def format_options(self, ctx: Any, formatter: Any) -> None:
-        args, opts = [], []
-        for param in self.get_params(ctx):
-            record = param.get_help_record(ctx)
-            if record is None:
-                continue
-            if param.param_type_name == "argument":
-                args.append((_argument_name(param), record[1]))
-            else:
-                opts.append(record)
-        for title, rows in (("Arguments", args), ("Options", opts)):
-            if rows:
-                with formatter.section(title):
-                    formatter.write_dl(rows)
-
-
-class _Group(TyperGroup):
-    """``mapcli --help`` lists each command's whole first sentence (wrapped, not cut)."""
-
-    def format_commands(self, ctx: Any, formatter: Any) -> None:
-        rows = [(name, command.get_short_help_str(limit=1000))
-                for name, command in self.commands.items() if not command.hidden]
-        if rows:
-            with formatter.section("Commands"):
-                formatter.write_dl(rows)
-
-
-def _argument_name(param: Any) -> str:
-    name = param.metavar or param.name.upper()
-    return f"{name}..." if param.nargs != 1 else name
-
-
 app = typer.Typer(
     name="mapcli",
-    cls=_Group,
+    cls=Group,
     help="Pass/fail verdicts for force-interaction assembly steps (snap-fits, screws) from "
     "MCAP logs, with Movement Assessment Primitives: per-axis wrench GPs compared with a "
     "demonstration's, classified by Gaussian Naive Bayes.\n\n"
@@ -174,71 +149,18 @@ def _quiet(value: bool) -> bool:
     return value
 
 
-class _OptionValue(typer.BadParameter):
-    """A bad option value, worded to follow the option's name: ``must be at least 1 (got 0)``."""
-
-
-def _at_least(low: int) -> Any:
-    def check(value: int | None) -> int | None:
-        if value is not None and value < low:
-            raise _OptionValue(f"must be at least {low} (got {value})")
-        return value
-    return check
-
-
-def _probability(value: float) -> float:
-    if not 0.0 <= value <= 1.0:
-        raise _OptionValue(f"must be a probability in [0, 1] (got {value:g})")
-    return value
-
-
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", callback=_quiet,
                                      help="Print only errors and results.")]
-ReportDir = Annotated[Path | None, typer.Option(
-    metavar="DIR", help="Folder for report pictures (PNG; needs mapcli[plot]).")]
-# Options shared by the commands that ingest logs.
-WrenchTopic = Annotated[str | None, typer.Option(
-    metavar="TOPIC", help="Wrench topic (default: by type).")]
-PoseTopic = Annotated[str | None, typer.Option(
-    metavar="TOPIC", help="Pose topic (default: by type).")]
-GoalTopic = Annotated[str | None, typer.Option(
-    metavar="TOPIC", help="Goal pose topic (default: a pose topic named *goal* or *target*).")]
-GoalOpt = Annotated[str | None, typer.Option(
-    "--goal", metavar="X,Y,Z,QX,QY,QZ,QW", help="Goal pose; overrides the log's goal.")]
-TimeBase = Annotated[str | None, typer.Option(
-    metavar="header|log",
-    help="header (sensor clock) or log (receive time); default header where present.")]
-Samples = Annotated[int, typer.Option(metavar="N", help="Time steps per run.")]
-ModelDir = Annotated[Path | None, typer.Option(
-    "--model-dir", "-m", metavar="DIR",
-    help="Model directory [env MAPCLI_MODEL_DIR; default ./mapcli-model].")]
-Jobs = Annotated[int | None, typer.Option(
-    "--jobs", "-j", metavar="N", callback=_at_least(1),
-    help="Parallel GP fits over the six axes (default: all cores).")]
-AssessJobs = Annotated[int | None, typer.Option(
-    "--jobs", "-j", metavar="N", callback=_at_least(1),
-    help="Parallel GP fits over the six axes; with 8 or more logs, one worker process per "
-    "job instead (default: all cores).")]
-Recover = Annotated[bool, typer.Option(
-    help="Use what can be read of a damaged (e.g. truncated) log, flagged as recovered; "
-    "drop isolated NaN/inf samples, with a warning.")]
-
-
-def _check_time_base(time_base: str | None) -> None:
-    if time_base not in (None, "header", "log"):
-        raise UsageError(f"--time-base must be header or log (got {time_base!r})")
-
-
 def _settings(samples: int, time_base: str | None, wrench_topic: str | None,
               pose_topic: str | None, goal_topic: str | None) -> Any:
     from mapcli.ingest import IngestSettings
 
-    _check_time_base(time_base)
+    check_time_base(time_base)
     return IngestSettings(samples=samples, time_base=time_base, wrench_topic=wrench_topic,
                           pose_topic=pose_topic, goal_topic=goal_topic)
 
 
-@app.command(cls=_Command)
+@app.command(cls=Command)
 def ingest(
     logs: Annotated[list[Path], typer.Argument(metavar="LOG",
                                                help="MCAP files or rosbag2 directories.")],
@@ -289,7 +211,7 @@ def ingest(
         _fail(error)
 
 
-@app.command(cls=_Command)
+@app.command(cls=Command)
 def info(
     target: Annotated[Path, typer.Argument(metavar="TARGET",
                                            help="An MCAP log, a rosbag2 directory or a model "
@@ -327,7 +249,7 @@ def info(
         _fail(error)
 
 
-@app.command("fit-demo", cls=_Command)
+@app.command("fit-demo", cls=Command)
 def fit_demo(
     demo: Annotated[Path, typer.Argument(metavar="DEMO",
                                          help="The demonstration: .mcap, rosbag2 dir or .npz.")],
@@ -371,7 +293,7 @@ def fit_demo(
               "run `mapcli train` again before assessing")
 
 
-@app.command(cls=_Command)
+@app.command(cls=Command)
 def train(
     labels: Annotated[Path | None, typer.Argument(metavar="LABELS",
         help="CSV with columns log,label[,demo]; paths relative to it.")] = None,
@@ -440,7 +362,7 @@ def train(
         _info(f"report: {picture}")
 
 
-@app.command(cls=_Command)
+@app.command(cls=Command)
 def assess(
     logs: Annotated[list[Path], typer.Argument(
         metavar="LOG", help="Logs (.mcap / rosbag2 dir) or runs (.npz).")],
@@ -448,7 +370,7 @@ def assess(
     demo: Annotated[str | None, typer.Option(
         metavar="NAME", help="Demo to compare against (default: the one trained against).")] = None,
     threshold: Annotated[float, typer.Option(
-        metavar="P", callback=_probability, help="p(success) below which a part fails.")] = 0.5,
+        metavar="P", callback=probability, help="p(success) below which a part fails.")] = 0.5,
     json_lines: Annotated[bool, typer.Option("--json", help="JSON Lines on stdout.")] = False,
     jobs: AssessJobs = None,
     recover: Recover = False,
@@ -479,7 +401,8 @@ def assess(
             folder = pictures_mod.prepare_report_dir(report)
             pictures = [folder / name for name in names]
         assessor = load_assessor(resolve_model_dir(model_dir), demo=demo)
-        drawer = _AssessPictures(assessor, threshold) if report is not None else None
+        drawer = (pictures_mod.AssessmentPictures(assessor, threshold) if report is not None
+                  else None)
     except MapcliError as error:
         _fail(error)
     from mapcli import tables
@@ -519,32 +442,7 @@ def assess(
         raise typer.Exit(EXIT_FAILED)
 
 
-class _AssessPictures:
-    """Draws one report picture per assessed log, sharing the model's parts across logs."""
-
-    def __init__(self, assessor: Any, threshold: float) -> None:
-        from mapcli.pictures import demo_band, training_set
-
-        self.assessor = assessor
-        self.threshold = threshold
-        self.band = demo_band(assessor.demo.run.t, assessor.demo.model)
-        self.training = training_set(assessor.model_dir)
-        self.written: list[Path] = []
-
-    def draw(self, result: Any, path: Path) -> Path:
-        from mapcli.pictures import assessment_view, draw_assessment, draw_error
-
-        if hasattr(result, "error"):
-            picture = draw_error(result.log, result.error, path)
-        else:
-            view = assessment_view(self.assessor, result, threshold=self.threshold,
-                                   training=self.training, band=self.band)
-            picture = draw_assessment(view, path)
-        self.written.append(picture)
-        return picture
-
-
-@app.command(cls=_Command)
+@app.command(cls=Command)
 def evaluate(
     datasets: Annotated[list[Path], typer.Argument(metavar="DATASET",
         help="Dataset folders, each with demo.mcap and labels.csv.")],
@@ -555,7 +453,7 @@ def evaluate(
     baselines: Annotated[bool, typer.Option(
         help="Also run the envelope and DTW 1-NN baselines.")] = False,
     folds: Annotated[int | None, typer.Option(
-        metavar="K", callback=_at_least(2),
+        metavar="K", callback=at_least(2),
         help="K folds for the states protocol (default leave-one-out).")] = None,
     json_lines: Annotated[bool, typer.Option("--json", help="JSON Lines on stdout.")] = False,
     markdown: Annotated[bool, typer.Option(help="Markdown tables on stdout.")] = False,
@@ -609,7 +507,7 @@ def evaluate(
         tables.evaluation_table(_console(), results, methods)
 
 
-@app.command(cls=_Command)
+@app.command(cls=Command)
 def simulate(
     out_dir: Annotated[Path, typer.Argument(metavar="OUT_DIR",
                                             help="Folder for the sample datasets.")],
@@ -635,67 +533,8 @@ def simulate(
     _info(f"wrote {len(written)} files under {out_dir}")
 
 
-def _option_name(param: Any) -> str:
-    """``--jobs`` for an option (its long name), ``LOG`` for an argument."""
-    if param.param_type_name == "argument":
-        return _argument_name(param)
-    long = [opt for opt in param.opts if opt.startswith("--")]
-    return long[0] if long else param.opts[0]
-
-
-def _shown(value: Any) -> str:
-    """A value as typed: ``0``, ``2.5``, ``'abc'``."""
-    try:
-        float(value)
-    except (TypeError, ValueError):
-        return repr(value)
-    return str(value)
-
-
-# Typer (through pydantic) rejects a value with one of these error types.
-_CONVERSIONS = {"int_parsing": "must be a whole number", "int_from_float": "must be a whole number",
-                "float_parsing": "must be a number", "bool_parsing": "must be true or false"}
-
-
-def _bad_value(error: Any) -> str:
-    """What is wrong with a rejected option value, to follow the option's name."""
-    if isinstance(error, _OptionValue):
-        return error.message
-    details = getattr(error.__cause__, "errors", None)
-    if callable(details):  # a pydantic ValidationError
-        first = details()[0]
-        what = _CONVERSIONS.get(first.get("type"), "has an invalid value")
-        return f"{what} (got {_shown(first.get('input'))})"
-    return f"has an invalid value ({error.message})"
-
-
-def _usage_message(error: Any, args: list[str]) -> str:
-    """One line for a usage error: what is wrong, naming the option, and where to look."""
-    ctx = error.ctx
-    command = ctx.command_path if ctx is not None else "mapcli"
-    if command == "mapcli":  # an error while parsing a command's options has no context
-        named = [arg for arg in args if arg in ("ingest", "info", "fit-demo", "train", "assess",
-                                                "evaluate", "simulate")]
-        command = f"mapcli {named[0]}" if named else command
-    see = f"see `{command} --help`"
-    if isinstance(error, click_errors.NoSuchOption):
-        guess = (f" (did you mean {' or '.join(sorted(error.possibilities))}?)"
-                 if error.possibilities else "")
-        return f"no such option {error.option_name} for {command}{guess}; {see}"
-    if isinstance(error, click_errors.MissingParameter) and error.param is not None:
-        usage = ctx.get_usage().removeprefix("Usage: ") if ctx is not None else command
-        name = error.param.metavar or _option_name(error.param)
-        return f"missing {name}; usage: {usage} ({see})"
-    if isinstance(error, click_errors.BadParameter) and error.param is not None:
-        return f"{_option_name(error.param)} {_bad_value(error)}"
-    if isinstance(error, click_errors.BadOptionUsage) and "requires an argument" in error.message:
-        return f"{error.option_name} needs a value; {see}"
-    text = error.format_message().strip().rstrip(".")
-    return f"{text[:1].lower()}{text[1:]}; {see}"
-
-
 def _usage_error(error: Any, args: list[str]) -> NoReturn:
-    message = " ".join(_usage_message(error, args).split())
+    message = " ".join(usage_message(error, args).split())
     _stderr(f"Error: {message}")
     if "--json" in args[: args.index("--") if "--" in args else None]:
         sys.stdout.write(json.dumps({"error": message}) + "\n")

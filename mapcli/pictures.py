@@ -571,3 +571,24 @@ def draw_training(summary: Any, training: TrainingSet, path: str | os.PathLike[s
                      fontweight="bold")
     loo_ax.grid(alpha=0.3, axis="x")
     return _save(figure, Path(path))
+
+
+class AssessmentPictures:
+    """Draws one report picture per assessed log, sharing the model's parts across logs."""
+
+    def __init__(self, assessor: Any, threshold: float) -> None:
+        self.assessor = assessor
+        self.threshold = threshold
+        self.band = demo_band(assessor.demo.run.t, assessor.demo.model)
+        self.training = training_set(assessor.model_dir)
+        self.written: list[Path] = []
+
+    def draw(self, result: Any, path: Path) -> Path:
+        if hasattr(result, "error"):
+            picture = draw_error(result.log, result.error, path)
+        else:
+            view = assessment_view(self.assessor, result, threshold=self.threshold,
+                                   training=self.training, band=self.band)
+            picture = draw_assessment(view, path)
+        self.written.append(picture)
+        return picture
