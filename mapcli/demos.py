@@ -59,8 +59,8 @@ def load_demo(snapshot: ModelSnapshot, name: str) -> Demo:
         settings = IngestSettings.from_dict(snapshot.demos[name].ingest)
     except MapcliError:
         raise
-    except Exception as exc:  # a hash-valid but unloadable file: written by another tool
-        raise ModelError(f"demo {name!r} cannot be loaded ({type(exc).__name__})",
+    except Exception:  # a hash-valid but unloadable file: written by another tool
+        raise ModelError(f"demo {name!r} cannot be loaded (its files are not what mapcli writes)",
                          path=snapshot.path, hint="re-fit it with `mapcli fit-demo`") from None
     return Demo(name, run, model, settings, sha256_bytes(snapshot.files[model_rel]))
 

@@ -53,8 +53,11 @@ def read_labels(csv_path: str | os.PathLike[str]) -> list[LabelledLog]:
         raise LabelsError("no such labels file", path=path, hint="check the path")
     try:
         text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise LabelsError(f"cannot read labels file ({type(exc).__name__})", path=path,
+    except UnicodeDecodeError:
+        raise LabelsError("labels file is not UTF-8 text", path=path,
+                          hint="give a UTF-8 CSV with columns log,label") from None
+    except OSError as exc:
+        raise LabelsError(f"cannot read labels file ({exc.strerror or 'read error'})", path=path,
                           hint="give a UTF-8 CSV with columns log,label") from None
     reader = csv.DictReader(text.splitlines())
     columns = [c.strip().lower() for c in (reader.fieldnames or [])]

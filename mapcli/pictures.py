@@ -151,9 +151,9 @@ def training_set(model_dir: str | os.PathLike[str]) -> TrainingSet:
         axis_columns(axes)
     except UnsafeModelFile:
         raise
-    except Exception as exc:
-        raise ModelError(f"the classifier's training data cannot be read "
-                         f"({type(exc).__name__})", path=snapshot.path,
+    except Exception:
+        raise ModelError("the classifier's training data cannot be read (classifier.joblib is "
+                         "not what mapcli writes)", path=snapshot.path,
                          hint="retrain: run `mapcli train` again") from None
     if features.ndim != 2 or features.shape != (len(labels), len(axes)):
         raise ModelError(f"the classifier's training features have shape {features.shape} "

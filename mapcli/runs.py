@@ -434,8 +434,8 @@ def run_from_bytes(raw: bytes, source: str | os.PathLike[str]) -> Run:
     try:
         with np.load(io.BytesIO(raw), allow_pickle=False) as data:
             members = {name: data[name] for name in data.files}
-    except Exception as exc:  # zipfile.BadZipFile, ValueError, OSError, EOFError...
-        raise RunError(f"not a readable npz file ({type(exc).__name__})", path=source,
+    except Exception:  # zipfile.BadZipFile, ValueError, OSError, EOFError...
+        raise RunError("not a readable npz file (damaged, or not written by numpy)", path=source,
                        hint=hint) from None
     missing = [name for name in (*_ARRAYS, "meta") if name not in members]
     if missing:

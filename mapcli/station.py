@@ -346,8 +346,9 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
         axes = tuple(str(a) for a in payload.get("axes", AXES))
     except UnsafeModelFile:
         raise
-    except Exception as exc:
-        raise ModelError(f"classifier cannot be loaded ({type(exc).__name__})",
+    except Exception:
+        raise ModelError("classifier cannot be loaded (classifier.joblib is not what mapcli "
+                         "writes)",
                          path=snapshot.path, hint=retrain) from None
     try:
         check_feature_kind(kind)

@@ -193,6 +193,20 @@ def test_messages_show_no_bytes_repr_or_exception_class(tmp_path, toy_model):
     assert "b'" not in text and "Error:" not in text
 
 
+
+def test_bad_labels_and_run_files_say_what_is_wrong_not_a_class_name(tmp_path, toy_model):
+    labels = tmp_path / "labels.csv"
+    labels.write_bytes(b"log,label\n\xff\xfe,success\n")
+    text = one_error(run_mapcli("train", labels, "-m", toy_model))
+    assert text.startswith(f"{labels}: labels file is not UTF-8 text"), text
+    run = tmp_path / "run.npz"
+    run.write_bytes(b"PK\x03\x04 not really a zip")
+    text = one_error(run_mapcli("assess", "-m", toy_model, run))
+    assert "not a readable npz file (damaged, or not written by numpy)" in text, text
+    for name in ("BadZipFile", "UnicodeDecodeError", "ValueError", "OSError"):
+        assert name not in text
+
+
 # --- train ----------------------------------------------------------------------------
 
 

@@ -89,7 +89,7 @@ def _ros_decode(message_encoding: str, schema: Schema) -> Decoder:
         with redirect_stderr(chatter):
             decoder = factory.decoder_for(message_encoding, schema)
     except Exception as exc:  # noqa: BLE001 - any failure of a third-party schema parser
-        raise SchemaUnusable(f"{type(exc).__name__}: {exc}".strip()) from exc
+        raise SchemaUnusable(" ".join(str(exc).split()) or "its definition does not parse") from exc
     if decoder is None:
         raise DecoderUnavailable(f"the {message_encoding} decoder declined schema {schema.name}")
     return decoder
