@@ -1,0 +1,96 @@
+"""Same-run ratio of two versions of mapcli: assess latency and batch throughput.
+
+Checks out ``--before`` (a git revision) into a temporary worktree and runs
+``python -m mapcli assess`` from it and from this checkout alternately, each
+in a fresh process with ``PYTHONPATH`` pointing at its source tree (same
+interpreter, same installed dependencies, same model and logs):
+
+* one log, ``--rounds`` times each: median wall per side and the median of
+  the per-round ratios (this / before);
+* one call over ``--batch`` logs of the model's task, ``--batch-rounds``
+  times each: parts per second per side and their ratio.
+
+Both versions must be able to read the model (``--model``, default the
+shipped sample model). A ratio near 1.00 is a tie on this noisy 2-core VM.
+
+    python benchmarks/bench_versions.py --before 511d10a [--rounds 11]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from _common import (
+    PYTHON,
+    REPO,
+    ensure_model,
+    interleaved,
+    median,
+    print_machine,
+    ratio_spread,
+    row,
+    task_logs,
+)
+
+
+def _runner(tree: Path, argv: list[str]) -> object:
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    env.pop("MAPCLI_MODEL_DIR", None)
+
+    def run() -> None:
+        result = subprocess.run([PYTHON, "-m", "mapcli", "-q", *argv], cwd=REPO, env=env,
+                                capture_output=True, text=True)
+        if result.returncode not in (0, 1):
+            sys.exit(f"mapcli from {tree} failed: {result.stderr.strip()}")
+    return run
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--before", required=True, help="git revision to compare against")
+    parser.add_argument("--model", type=Path, default=None)
+    parser.add_argument("--rounds", type=int, default=11)
+    parser.add_argument("--batch", type=int, default=60)
+    parser.add_argument("--batch-rounds", type=int, default=3)
+    args = parser.parse_args()
+    model = ensure_model(args.model)
+    one = [str(task_logs(model, 1)[0])]
+    batch = [str(p) for p in task_logs(model, args.batch)]
+    with tempfile.TemporaryDirectory(prefix="mapcli-before-") as tmp:
+        before = Path(tmp) / "tree"
+        subprocess.run(["git", "worktree", "add", "--detach", "-q", str(before), args.before],
+                       cwd=REPO, check=True)
+        try:
+            print_machine(f"mapcli at {args.before} (before) against this checkout (after)")
+            single = interleaved({
+                "before": _runner(before, ["assess", "-m", str(model), *one]),
+                "after": _runner(REPO, ["assess", "-m", str(model), *one]),
+            }, args.rounds)
+            many = interleaved({
+                "before": _runner(before, ["assess", "-m", str(model), *batch]),
+                "after": _runner(REPO, ["assess", "-m", str(model), *batch]),
+            }, args.batch_rounds, warmup=0)
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(before)], cwd=REPO,
+                           check=False)
+    print(row("measure", "before", "after", "after / before (quartiles)"))
+    print(row("---", "---", "---", "---"))
+    low, mid, high = ratio_spread(single["after"], single["before"])
+    print(row(f"assess one log, fresh process, median of {args.rounds}",
+              f"{median(single['before']):.3f} s", f"{median(single['after']):.3f} s",
+              f"{mid:.2f} ({low:.2f}-{high:.2f})"))
+    rate = {side: args.batch / median(times) for side, times in many.items()}
+    print(row(f"assess {args.batch} logs in one call, median of {args.batch_rounds}",
+              f"{rate['before']:.1f} parts/s", f"{rate['after']:.1f} parts/s",
+              f"{rate['after'] / rate['before']:.2f} (throughput)"))
+    print(f"\ncommand: python benchmarks/bench_versions.py --before {args.before} "
+          f"--rounds {args.rounds} --batch {args.batch} --batch-rounds {args.batch_rounds}")
+
+
+if __name__ == "__main__":
+    main()
