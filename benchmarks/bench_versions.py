@@ -5,6 +5,9 @@ Checks out ``--before`` (a git revision) into a temporary worktree and runs
 in a fresh process with ``PYTHONPATH`` pointing at its source tree (same
 interpreter, same installed dependencies, same model and logs):
 
+Bytecode is compiled once per side into its own ``PYTHONPYCACHEPREFIX`` and
+reused (what ``pip install`` gives a station), warmed by one round first.
+
 * one log, ``--rounds`` times each: median wall per side and the median of
   the per-round ratios (this / before);
 * one call over ``--batch`` logs of the model's task, ``--batch-rounds``
@@ -38,9 +41,12 @@ from _common import (
 )
 
 
-def _runner(tree: Path, argv: list[str]) -> object:
-    env = {**os.environ, "PYTHONPATH": str(tree)}
+def _runner(tree: Path, argv: list[str], pycache: Path) -> object:
+    # Bytecode compiled once per side and reused, as a station's `pip install` gives it
+    # (the warm-up round fills it); a shared cache would mix the two trees.
+    env = {**os.environ, "PYTHONPATH": str(tree), "PYTHONPYCACHEPREFIX": str(pycache)}
     env.pop("MAPCLI_MODEL_DIR", None)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
 
     def run() -> None:
         result = subprocess.run([PYTHON, "-m", "mapcli", "-q", *argv], cwd=REPO, env=env,
@@ -67,13 +73,15 @@ def main() -> None:
                        cwd=REPO, check=True)
         try:
             print_machine(f"mapcli at {args.before} (before) against this checkout (after)")
+            caches = {side: Path(tmp) / f"pycache-{side}" for side in ("before", "after")}
             single = interleaved({
-                "before": _runner(before, ["assess", "-m", str(model), *one]),
-                "after": _runner(REPO, ["assess", "-m", str(model), *one]),
+                "before": _runner(before, ["assess", "-m", str(model), *one], caches["before"]),
+                "after": _runner(REPO, ["assess", "-m", str(model), *one], caches["after"]),
             }, args.rounds)
             many = interleaved({
-                "before": _runner(before, ["assess", "-m", str(model), *batch]),
-                "after": _runner(REPO, ["assess", "-m", str(model), *batch]),
+                "before": _runner(before, ["assess", "-m", str(model), *batch],
+                                  caches["before"]),
+                "after": _runner(REPO, ["assess", "-m", str(model), *batch], caches["after"]),
             }, args.batch_rounds, warmup=0)
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(before)], cwd=REPO,
