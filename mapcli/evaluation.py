@@ -89,7 +89,7 @@ class FeaturizedDataset:
     labels: tuple[str, ...]
 
 
-_NOT_IN_FEATURES = ("cli.py", "__main__.py", "tables.py", "pictures.py", "sim")
+_NOT_IN_FEATURES = ("cli.py", "__main__.py", "tables.py", "pictures.py", "metrics.py", "sim")
 """Parts of the package (files, or folders) that cannot change a cached feature:
 the command line, presentation and the simulator."""
 

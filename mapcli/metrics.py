@@ -1,0 +1,132 @@
+"""How good a set of verdicts is: the numbers a QA engineer asks about.
+
+One implementation for ``evaluate`` (every method and protocol) and for
+``assess --labels`` (a station's own regression check), so the two can never
+disagree about what "escape rate" means.
+
+Definitions, for ``n`` labelled runs with verdicts (pass when ``p >= threshold``):
+
+* accuracy: correct verdicts / n, with a Wilson 95 % score interval
+  (Wilson 1927; it stays inside [0, 1] and is honest at n = 15, where the
+  normal approximation is not);
+* balanced accuracy: the mean of the success and failure recalls, so that
+  "always pass" scores 0.5 whatever the class balance;
+* escape rate: failed parts that were passed / failed parts (what reaches the
+  customer);
+* false-reject rate: good parts that were failed / good parts (what costs
+  rework);
+* Brier score: mean of ``(p - y)^2`` with ``y = 1`` for success. Only a method
+  that gives probabilities has one (baselines that only say pass/fail get
+  ``nan``, not a flattering 0/1 Brier).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mapcli.labels import SUCCESS
+
+Z_95 = 1.959963984540054
+"""The standard normal's 97.5 % quantile: two-sided 95 % intervals."""
+
+
+def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion ``successes / n``.
+
+    Returns ``(nan, nan)`` for ``n == 0``.
+    """
+    if n <= 0:
+        return (math.nan, math.nan)
+    p = successes / n
+    denominator = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denominator
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denominator
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def _rate(count: int, total: int) -> float:
+    return count / total if total else math.nan
+
+
+@dataclass(frozen=True)
+class VerdictStats:
+    """Verdict quality of one method on one set of labelled runs.
+
+    ``confusion`` is (2, 2): rows actual success/failure, columns predicted
+    pass/fail. Rates over an empty class are ``nan``.
+    """
+
+    n: int
+    n_success: int
+    n_failure: int
+    accuracy: float
+    accuracy_low: float       # Wilson 95 % interval
+    accuracy_high: float
+    balanced_accuracy: float
+    escape_rate: float        # failures passed / failures
+    false_reject_rate: float  # successes failed / successes
+    brier: float              # nan when the method gives no probabilities
+    confusion: np.ndarray
+
+    @property
+    def correct(self) -> int:
+        return int(self.confusion[0, 0] + self.confusion[1, 1])
+
+    @property
+    def escapes(self) -> int:
+        """Failed parts that were passed."""
+        return int(self.confusion[1, 0])
+
+    @property
+    def false_rejects(self) -> int:
+        """Good parts that were failed."""
+        return int(self.confusion[0, 1])
+
+    def to_json(self) -> dict[str, Any]:
+        def number(value: float) -> float | None:
+            return None if math.isnan(value) else float(value)
+
+        return {"n": self.n, "n_success": self.n_success, "n_failure": self.n_failure,
+                "accuracy": number(self.accuracy),
+                "accuracy_ci95": [number(self.accuracy_low), number(self.accuracy_high)],
+                "balanced_accuracy": number(self.balanced_accuracy),
+                "escape_rate": number(self.escape_rate),
+                "false_reject_rate": number(self.false_reject_rate),
+                "brier": number(self.brier), "confusion": self.confusion.tolist()}
+
+
+def verdict_stats(labels: Sequence[str], p_success: np.ndarray, *, threshold: float = 0.5,
+                  probabilistic: bool = True) -> VerdictStats:
+    """Score verdicts ``p_success >= threshold`` against ``labels``.
+
+    Args:
+        labels: (n,) ``"success"`` / ``"failure"``.
+        p_success: (n,) p(success), or 1/0 pass/fail for a method without probabilities.
+        threshold: pass when ``p >= threshold``.
+        probabilistic: False for pass/fail methods: their Brier score is ``nan``.
+    """
+    p = np.asarray(p_success, dtype=float)
+    actual = np.array([label == SUCCESS for label in labels], dtype=bool)
+    if p.shape != actual.shape:
+        raise ValueError(f"{len(p)} predictions for {len(actual)} labels")
+    passed = p >= threshold
+    tp = int(np.sum(actual & passed))
+    fn = int(np.sum(actual & ~passed))
+    fp = int(np.sum(~actual & passed))
+    tn = int(np.sum(~actual & ~passed))
+    n = len(actual)
+    n_success, n_failure = tp + fn, fp + tn
+    low, high = wilson_interval(tp + tn, n)
+    recalls = [r for r in (_rate(tp, n_success), _rate(tn, n_failure)) if not math.isnan(r)]
+    brier = float(np.mean((p - actual) ** 2)) if probabilistic and n else math.nan
+    return VerdictStats(
+        n=n, n_success=n_success, n_failure=n_failure,
+        accuracy=_rate(tp + tn, n), accuracy_low=low, accuracy_high=high,
+        balanced_accuracy=float(np.mean(recalls)) if recalls else math.nan,
+        escape_rate=_rate(fp, n_failure), false_reject_rate=_rate(fn, n_success),
+        brier=brier, confusion=np.array([[tp, fn], [fp, tn]]))
