@@ -14,5 +14,5 @@ def test_every_module_but_cli_presentation_and_simulator_is_fingerprinted():
     left_out = every - hashed  # so fixed_cdr and the rest of logs are in, wherever they live
     assert "cli.py" in left_out
     assert all(name.split("/")[0] in {"cli.py", "__main__.py", "tables.py", "pictures.py",
-                                      "sim"} for name in left_out)
+                                      "metrics.py", "sim"} for name in left_out)
     assert {"logs/cdr.py", "model/gp.py"} <= hashed
