@@ -2,8 +2,10 @@
 
 Exit codes (like ``diff`` and ``cmp``):
 
-* 0: success; for ``assess``, every log passed.
-* 1: ``assess`` only: at least one log failed.
+* 0: success; for ``assess``, every log passed; for ``assess --labels``, the
+  check held (accuracy and escape rate within ``--min-accuracy`` / ``--max-escape``).
+* 1: ``assess`` only: at least one log failed; with ``--labels``: a limit was missed
+  (a failed part alone does not make it 1 there).
 * 2: trouble: bad usage, an unreadable log, a missing or bad model. One line on
   stderr (and a JSON line on stdout with ``--json``), never a traceback.
 * 3: an internal error (a bug): one line on stderr; ``MAPCLI_DEBUG=1`` shows the traceback.
@@ -32,6 +34,7 @@ from typer._click import exceptions as click_errors  # typer >= 0.29 vendors cli
 
 from mapcli import __version__
 from mapcli.cli_parsing import (
+    AssessCommand,
     AssessJobs,
     Command,
     GoalOpt,
@@ -47,6 +50,7 @@ from mapcli.cli_parsing import (
     WrenchTopic,
     at_least,
     check_time_base,
+    fraction,
     probability,
     usage_message,
 )
@@ -362,10 +366,12 @@ def train(
         _info(f"report: {picture}")
 
 
-@app.command(cls=Command)
+@app.command(cls=AssessCommand)
 def assess(
-    logs: Annotated[list[Path], typer.Argument(
-        metavar="LOG", help="Logs (.mcap / rosbag2 dir) or runs (.npz).")],
+    ctx: typer.Context,
+    logs: Annotated[list[Path] | None, typer.Argument(
+        metavar="LOG", help="Logs (.mcap / rosbag2 dir) or runs (.npz); not with --labels.",
+        show_default=False)] = None,
     model_dir: ModelDir = None,
     demo: Annotated[str | None, typer.Option(
         metavar="NAME", help="Demo to compare against (default: the one trained against).")] = None,
@@ -375,6 +381,17 @@ def assess(
     jobs: AssessJobs = None,
     recover: Recover = False,
     report: ReportDir = None,
+    labels: Annotated[Path | None, typer.Option(
+        metavar="FILE", help="Assess the logs of a labels CSV (log,label[,demo]; as for "
+        "train) instead of LOG..., then print accuracy, escape rate and every verdict that "
+        "disagrees with its label; the exit code is then the check (see above).")] = None,
+    min_accuracy: Annotated[float | None, typer.Option(
+        metavar="X", callback=fraction,
+        help="With --labels: exit 1 when accuracy is below X (a fraction, e.g. 0.9).")] = None,
+    max_escape: Annotated[float | None, typer.Option(
+        metavar="X", callback=fraction,
+        help="With --labels: exit 1 when the escape rate (failed parts passed / failed "
+        "parts) is above X (a fraction, e.g. 0.05).")] = None,
     quiet: Quiet = False,
 ) -> None:
     """Assess runs: PASS/FAIL and p(success) per log. Exit 0 all pass, 1 any fail, 2 trouble.
@@ -384,6 +401,12 @@ def assess(
     against the training runs of each class (a log that cannot be assessed gets an
     ERROR picture). With --json, each line then carries "report": its path.
 
+    With --labels FILE (a CI check of the model on labelled logs), the exit code is the
+    check, not the parts: 0 the limits hold (or none given), 1 accuracy below
+    --min-accuracy or escape rate above --max-escape, 2 a log could not be assessed or a
+    limit cannot be judged. -q leaves out the verdict table; --json ends with one
+    {"labels_check": ...} line.
+
     \b
     Example: mapcli assess -m sample_logs/model --json --report reports run.mcap
     """
@@ -392,6 +415,10 @@ def assess(
         from mapcli.model_store import resolve_model_dir
         from mapcli.station import AssessFailure, assess_logs, load_assessor
 
+        labelled = _labelled_logs(ctx, logs, labels, min_accuracy, max_escape)
+        if labelled is not None:
+            logs = [_shown_path(example.path, labels) for example in labelled]
+        logs = list(logs or ())  # not empty: _labelled_logs refuses neither LOG nor --labels
         pictures: list[Path] = []
         if report is not None:
             from mapcli import pictures as pictures_mod
@@ -407,9 +434,15 @@ def assess(
         _fail(error)
     from mapcli import tables
 
+    if labelled is not None:
+        others = sorted({e.demo for e in labelled if e.demo and e.demo != assessor.demo.name})
+        if others:  # assess compares every log with one demo, as `assess LOG...` does
+            _info(f"Warning: {labels}: rows name demo {', '.join(others)}; every log is "
+                  f"assessed against demo {assessor.demo.name!r} (choose with --demo)")
     results = []
     trouble = False
-    table = None if json_lines else tables.AssessTable(_console())
+    quiet_check = labelled is not None and _State.quiet  # -q --labels: the summary only
+    table = None if json_lines or quiet_check else tables.AssessTable(_console())
     with _progress(len(logs), "assess") as advance:
         for i, result in enumerate(assess_logs(assessor, logs, threshold=threshold, jobs=jobs,
                                                recover=recover)):
@@ -436,10 +469,71 @@ def assess(
         table.print()
     if drawer is not None and not json_lines:
         _info(f"report: {len(drawer.written)} picture(s) in {report}")
+    if labelled is not None:
+        _labels_check(labelled, results, labels, threshold, min_accuracy, max_escape, trouble)
     if trouble or any(isinstance(r, AssessFailure) for r in results):
         raise typer.Exit(EXIT_TROUBLE)
     if any(r.verdict == "fail" for r in results):  # type: ignore[union-attr]
         raise typer.Exit(EXIT_FAILED)
+
+
+def _labelled_logs(ctx: Any, logs: list[Path] | None, labels: Path | None,
+                   min_accuracy: float | None, max_escape: float | None) -> list[Any] | None:
+    """The labelled logs of ``assess --labels`` (None without it), after its usage checks."""
+    if labels is None:
+        for option, value in (("--min-accuracy", min_accuracy), ("--max-escape", max_escape)):
+            if value is not None:
+                raise UsageError(f"{option} needs --labels FILE",
+                                 hint="the limits hold the verdicts on labelled logs")
+        if not logs:  # LOG is optional to click only because --labels can stand in for it
+            param = next(p for p in ctx.command.params if p.name == "logs")
+            raise click_errors.MissingParameter(ctx=ctx, param=param)
+        return None
+    if logs:
+        raise UsageError("give LOG arguments or --labels FILE, not both",
+                         hint="list the logs in the labels file")
+    from mapcli.labels import FAILURE, read_labels
+
+    labelled = read_labels(labels)
+    if max_escape is not None and not any(e.label == FAILURE for e in labelled):
+        raise UsageError("--max-escape cannot be checked: the labels file lists no failure "
+                         "runs (the escape rate is failed parts passed / failed parts)",
+                         path=labels, hint="add labelled failure runs, or drop --max-escape")
+    return labelled
+
+
+def _shown_path(path: Path, labels: Path | None) -> Path:
+    """A labelled log as the user would name it: under the labels file's folder as given
+    (``sample_logs/x/rep_01.mcap``), else the absolute path ``read_labels`` resolved."""
+    if labels is None:
+        return path
+    try:
+        return labels.parent / path.relative_to(labels.parent.resolve())
+    except ValueError:
+        return path
+
+
+def _labels_check(labelled: list[Any], results: list[Any], labels: Any, threshold: float,
+                  min_accuracy: float | None, max_escape: float | None,
+                  trouble: bool) -> NoReturn:
+    """Print the summary of ``assess --labels`` and exit with the check's code."""
+    from mapcli import tables
+    from mapcli.metrics import check_labels
+
+    check = check_labels([str(r.log) for r in results], [e.label for e in labelled],
+                         [None if hasattr(r, "error") else r.p_success for r in results],
+                         threshold=threshold, min_accuracy=min_accuracy, max_escape=max_escape)
+    verdict = tables.labels_check_line(check)
+    if _State.json:
+        sys.stdout.write(json.dumps({"labels_check": check.to_json()}) + "\n")
+        _stderr(verdict)  # a CI log shows why the job failed without parsing JSON
+    else:  # plain lines, never wrapped: a CI log is grepped
+        for line in [*tables.labels_summary_lines(check, str(labels)), verdict]:
+            sys.stdout.write(line + "\n")
+        sys.stdout.flush()
+    if not check.made or trouble:
+        raise typer.Exit(EXIT_TROUBLE)
+    raise typer.Exit(EXIT_FAILED if check.failed else 0)
 
 
 @app.command(cls=Command)

@@ -23,12 +23,17 @@ COMMANDS = ("ingest", "info", "fit-demo", "train", "assess", "evaluate", "simula
 class Command(TyperCommand):
     """A command whose usage line and help name arguments plainly: ``LOG...``, ``[LABELS]``."""
 
+    shown_required: tuple[str, ...] = ()
+    """Arguments optional to click but shown as required in usage: the command checks
+    them itself, because an option can stand in for them (``assess --labels``)."""
+
     def collect_usage_pieces(self, ctx: Any) -> list[str]:
         pieces = [self.options_metavar] if self.options_metavar else []
         for param in self.get_params(ctx):
             if param.param_type_name == "argument":
                 name = argument_name(param)
-                pieces.append(name if param.required else f"[{name}]")
+                required = param.required or param.name in self.shown_required
+                pieces.append(name if required else f"[{name}]")
         return pieces
 
     def format_options(self, ctx: Any, formatter: Any) -> None:
@@ -45,6 +50,12 @@ class Command(TyperCommand):
             if rows:
                 with formatter.section(title):
                     formatter.write_dl(rows)
+
+
+class AssessCommand(Command):
+    """``mapcli assess [OPTIONS] LOG...``: LOG is required unless ``--labels`` names the logs."""
+
+    shown_required = ("logs",)
 
 
 class Group(TyperGroup):
@@ -78,6 +89,12 @@ def at_least(low: int) -> Any:
 def probability(value: float) -> float:
     if not 0.0 <= value <= 1.0:
         raise OptionValue(f"must be a probability in [0, 1] (got {value:g})")
+    return value
+
+
+def fraction(value: float | None) -> float | None:
+    if value is not None and not 0.0 <= value <= 1.0:
+        raise OptionValue(f"must be a fraction in [0, 1] (got {value:g})")
     return value
 
 

@@ -130,3 +130,96 @@ def verdict_stats(labels: Sequence[str], p_success: np.ndarray, *, threshold: fl
         balanced_accuracy=float(np.mean(recalls)) if recalls else math.nan,
         escape_rate=_rate(fp, n_failure), false_reject_rate=_rate(fn, n_success),
         brier=brier, confusion=np.array([[tp, fn], [fp, tn]]))
+
+
+# --- a station's regression check (``assess --labels``) -------------------------
+
+
+@dataclass(frozen=True)
+class Disagreement:
+    """A verdict that contradicts its label."""
+
+    log: str
+    label: str
+    verdict: str  # "pass" | "fail"
+    p_success: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {"log": self.log, "label": self.label, "verdict": self.verdict,
+                "p_success": self.p_success}
+
+
+@dataclass(frozen=True)
+class LabelsCheck:
+    """Verdicts on a labelled set of logs against a CI's limits.
+
+    ``stats`` covers the assessed logs only; ``failed`` and ``unchecked`` name the
+    limits (``"min_accuracy"``, ``"max_escape"``) that were missed, or that could
+    not be judged (their rate is undefined over what was assessed).
+    """
+
+    stats: VerdictStats
+    threshold: float
+    min_accuracy: float | None
+    max_escape: float | None
+    failed: tuple[str, ...]
+    unchecked: tuple[str, ...]
+    disagreements: tuple[Disagreement, ...]
+    not_assessed: tuple[str, ...]  # logs that could not be assessed
+
+    @property
+    def made(self) -> bool:
+        """Every log was assessed and every limit could be judged."""
+        return not self.not_assessed and not self.unchecked
+
+    @property
+    def ok(self) -> bool:
+        return self.made and not self.failed
+
+    def to_json(self) -> dict[str, Any]:
+        return {**self.stats.to_json(), "threshold": self.threshold,
+                "min_accuracy": self.min_accuracy, "max_escape": self.max_escape,
+                "ok": self.ok, "failed": list(self.failed), "unchecked": list(self.unchecked),
+                "not_assessed": list(self.not_assessed),
+                "disagreements": [d.to_json() for d in self.disagreements]}
+
+
+def check_labels(logs: Sequence[str], labels: Sequence[str],
+                 p_success: Sequence[float | None], *, threshold: float = 0.5,
+                 min_accuracy: float | None = None,
+                 max_escape: float | None = None) -> LabelsCheck:
+    """Score the verdicts on labelled logs and hold them to the limits.
+
+    Args:
+        logs, labels, p_success: (n,) each; ``p_success`` is None for a log that
+            could not be assessed (left out of the statistics, listed as not assessed).
+        threshold: pass when ``p >= threshold`` (as ``assess`` decides).
+        min_accuracy: fail when accuracy is below it.
+        max_escape: fail when the escape rate is above it.
+    """
+    if not len(logs) == len(labels) == len(p_success):
+        raise ValueError(f"{len(logs)} logs, {len(labels)} labels, {len(p_success)} verdicts")
+    assessed = [(log, label, p) for log, label, p in zip(logs, labels, p_success, strict=True)
+                if p is not None]
+    stats = verdict_stats([label for _, label, _ in assessed],
+                          np.array([p for _, _, p in assessed], dtype=float),
+                          threshold=threshold)
+    failed: list[str] = []
+    unchecked: list[str] = []
+    for name, limit, value, missed in (
+            ("min_accuracy", min_accuracy, stats.accuracy, lambda v, x: v < x),
+            ("max_escape", max_escape, stats.escape_rate, lambda v, x: v > x)):
+        if limit is None:
+            continue
+        if math.isnan(value):
+            unchecked.append(name)
+        elif missed(value, limit):
+            failed.append(name)
+    disagreements = tuple(
+        Disagreement(log, label, "pass" if p >= threshold else "fail", p)
+        for log, label, p in assessed if (p >= threshold) != (label == SUCCESS))
+    return LabelsCheck(stats=stats, threshold=threshold, min_accuracy=min_accuracy,
+                       max_escape=max_escape, failed=tuple(failed), unchecked=tuple(unchecked),
+                       disagreements=disagreements,
+                       not_assessed=tuple(log for log, p in zip(logs, p_success, strict=True)
+                                          if p is None))

@@ -290,3 +290,65 @@ def log_info(console: Any, summary: Any) -> None:
             "none": "the final pose (no goal in the log: pass --goal)"}
     console.print(f"  goal from {goal.get(summary.goal_source, summary.goal_source)}")
     console.print(f"  time base {summary.time_base or '-'} ({summary.time_base_reason})")
+
+
+# --- assess --labels ------------------------------------------------------------------
+
+_LIMITS = {"min_accuracy": ("accuracy", "--min-accuracy", "is below"),
+           "max_escape": ("escape rate", "--max-escape", "is above")}
+
+
+def _percent(value: float, what: str) -> str:
+    return "undefined" if value != value else f"{value:.1%}" + what  # nan != nan
+
+
+def labels_summary_lines(check: Any, source: str) -> list[str]:
+    """The summary ``assess --labels`` prints after the verdict table (a LabelsCheck)."""
+    s = check.stats
+    missing = f" ({len(check.not_assessed)} more not assessed)" if check.not_assessed else ""
+    lines = [f"labels check against {source} (threshold {check.threshold:g}): {s.n} runs, "
+             f"{s.n_success} success, {s.n_failure} failure{missing}"]
+    interval = (f"; Wilson 95 % interval {s.accuracy_low:.1%} to {s.accuracy_high:.1%}"
+                if s.n else "")
+    lines.append(f"  accuracy           {_percent(s.accuracy, '')}"
+                 + (f" ({s.correct} of {s.n}{interval})" if s.n else " (no run assessed)"))
+    lines.append(f"  balanced accuracy  {_percent(s.balanced_accuracy, '')}")
+    lines.append("  escape rate        " + (
+        f"{s.escape_rate:.1%} ({s.escapes} of {s.n_failure} failed parts passed)"
+        if s.n_failure else "undefined (no failure run assessed)"))
+    lines.append("  false-reject rate  " + (
+        f"{s.false_reject_rate:.1%} ({s.false_rejects} of {s.n_success} good parts failed)"
+        if s.n_success else "undefined (no success run assessed)"))
+    lines.append(f"  disagreements      {len(check.disagreements) or 'none'}")
+    lines.extend(f"    {d.log}: labelled {d.label}, verdict {d.verdict.upper()}, "
+                 f"p(success) {d.p_success:.3f}" for d in check.disagreements)
+    return lines
+
+
+def labels_check_line(check: Any) -> str:
+    """One line: whether the limits hold (exit 0), which failed (1), or why no check (2)."""
+    s = check.stats
+    values = {"min_accuracy": s.accuracy, "max_escape": s.escape_rate}
+    limits = {"min_accuracy": check.min_accuracy, "max_escape": check.max_escape}
+
+    def judged(name: str, verb: str | None = None) -> str:
+        what, option, missed = _LIMITS[name]
+        verb = verb or missed
+        return f"{what} {values[name]:.4g} {verb} {option} {limits[name]:g}"
+
+    if check.not_assessed:
+        listed = s.n + len(check.not_assessed)
+        return (f"check NOT MADE: {len(check.not_assessed)} of {listed} listed logs could not "
+                "be assessed (see the Error lines); fix or remove them and run again")
+    if check.unchecked:
+        what = {"min_accuracy": "--min-accuracy: no run was assessed",
+                "max_escape": "--max-escape: no failure run was assessed"}
+        return "check NOT MADE: cannot judge " + "; ".join(what[n] for n in check.unchecked)
+    if check.failed:
+        return "check FAILED: " + "; ".join(judged(name) for name in check.failed)
+    given = [name for name in _LIMITS if limits[name] is not None]
+    if not given:
+        return ("check: no limits given (--min-accuracy, --max-escape); the exit code says "
+                "only whether every log could be assessed")
+    verbs = {"min_accuracy": ">=", "max_escape": "<="}
+    return "check passed: " + "; ".join(judged(name, verbs[name]) for name in given)
