@@ -306,8 +306,9 @@ def labels_summary_lines(check: Any, source: str) -> list[str]:
     """The summary ``assess --labels`` prints after the verdict table (a LabelsCheck)."""
     s = check.stats
     missing = f" ({len(check.not_assessed)} more not assessed)" if check.not_assessed else ""
-    lines = [f"labels check against {source} (threshold {check.threshold:g}): {s.n} runs, "
-             f"{s.n_success} success, {s.n_failure} failure{missing}"]
+    runs = "1 run" if s.n == 1 else f"{s.n} runs"
+    lines = [f"labels check against {source} (threshold {check.threshold:g}): {runs} "
+             f"assessed, {s.n_success} success, {s.n_failure} failure{missing}"]
     interval = (f"; Wilson 95 % interval {s.accuracy_low:.1%} to {s.accuracy_high:.1%}"
                 if s.n else "")
     lines.append(f"  accuracy           {_percent(s.accuracy, '')}"
