@@ -1,12 +1,15 @@
 """Report pictures (PNG) for people at a QA station: one per assessed log, one per training.
 
-An assessment report shows, for each modelled wrench axis (all six, or the demo's
-live ones; an axis constant in the demo gets a cell saying so), the run (DTW-aligned
-onto the demo's time steps) against the demonstration's GP: its posterior mean
-and a 2-sigma band (seed eqs. 1-4, noise included), so the eye finds where the
-part's forces left the demonstration's. Beside each axis, the run's similarity
-feature against the training features of each class (what the Naive Bayes of
-seed eqs. 7-8 weighs), and on top the verdict and p(success).
+An assessment report speaks to an operator (no equations, plain words). A big
+banner and a frame in the verdict's colour (green PASS, red FAIL) say the verdict
+at a glance, with p(success) and the first reason. For each modelled wrench axis
+(all six, or the demo's live ones; an axis constant in the demo gets a cell
+saying so) it shows the run (DTW-aligned onto the demo's time steps) against the
+band it is judged against (:func:`mapcli.reasons.judging_band`, at the run's own
+inputs, as wide as :func:`mapcli.reasons.find_reasons` allows), its steps off the
+band in red; the first reason's axis is framed and its time span shaded and
+labelled. Beside each axis, the run's "difference from demo" (its feature)
+against the training runs of each class, and which class that value looks like.
 
 A training report shows the training features per axis by class, the
 leave-one-out p(success) of every run and the leave-one-out confusion matrix.
@@ -19,7 +22,7 @@ seeded, so a rerun writes identical bytes.
 
 Nothing here prints; what the pictures need beyond an
 :class:`~mapcli.station.Assessment` is recomputed from public APIs
-(:func:`demo_band`, :func:`training_set`, :func:`assessment_view`).
+(:func:`mapcli.station.run_band`, :func:`training_set`, :func:`assessment_view`).
 """
 
 from __future__ import annotations
@@ -36,14 +39,14 @@ import numpy as np
 from mapcli.errors import ModelError, ReportError, UnsafeModelFile, UsageError
 from mapcli.labels import FAILURE, SUCCESS
 from mapcli.model.axes import AXES, axis_columns
-from mapcli.model.gp import WrenchModel
+from mapcli.reasons import REASON_Z, Band
 
 PLOT_HINT = "pip install 'mapcli[plot]'"
 UNITS = ("N", "N", "N", "N·m", "N·m", "N·m")
 AXIS_NAMES = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
-FEATURE_LABELS = {"paper": "Hellinger share m_k, eq. 6",
-                  "bhattacharyya": "−ln BC_k, eq. 5",
-                  "predictive": "posterior D_B"}
+FEATURE_LABELS = {"paper": "difference from demo (share)",
+                  "bhattacharyya": "difference from demo",
+                  "predictive": "difference from demo (predicted)"}
 
 # Colours (colour-blind safe pairs from Okabe-Ito, with shapes as a second cue).
 PASS_COLOUR, FAIL_COLOUR, ERROR_COLOUR = "#1b7837", "#c51b1b", "#b8860b"
@@ -63,48 +66,6 @@ def require_matplotlib() -> None:
 
 
 # --- what the pictures show ---------------------------------------------------
-
-
-@dataclass(frozen=True)
-class DemoBand:
-    """The demo GP's posterior at the demo's own inputs, per axis.
-
-    Attributes:
-        t_s: ndarray of shape (n_steps,), the demo's time steps, seconds.
-        wrench: ndarray of shape (n_steps, n_axes), the demo's measured wrench (N, N·m)
-            on the modelled axes.
-        mean: ndarray of shape (n_steps, n_axes), the posterior mean of ``f_k``.
-        std: ndarray of shape (n_steps, n_axes), the predictive standard deviation
-            ``sqrt(var f_k + sigma2_k)``: where a repeat of the demo's
-            measurements would lie.
-        axes: the modelled axes, one per column (all six of AXES by default).
-    """
-
-    t_s: np.ndarray
-    wrench: np.ndarray
-    mean: np.ndarray
-    std: np.ndarray
-    axes: tuple[str, ...] = AXES
-
-
-def demo_band(t_s: np.ndarray, model: WrenchModel) -> DemoBand:
-    """Posterior mean and predictive std of the demo's GPs at their own inputs.
-
-    For axis k with ``K = K_k`` (eq. 3, noise included) and ``K_f`` the noise-free
-    kernel: ``mean = K_f K^-1 w_k`` and ``var = diag(K_f - K_f K^-1 K_f) + sigma2_k``
-    (:meth:`~mapcli.model.gp.WrenchModel.predict` with ``noise=True``).
-
-    Args:
-        t_s: ndarray of shape (n_steps,), seconds.
-        model: the demo's fitted :class:`~mapcli.model.gp.WrenchModel`.
-    """
-    n = model.n_steps
-    mean = np.empty((n, len(model.axes)))
-    std = np.empty((n, len(model.axes)))
-    for k in range(len(model.axes)):
-        mean[:, k], std[:, k] = model.predict(model.inputs, k, return_std=True, noise=True)
-    return DemoBand(np.asarray(t_s, dtype=float), np.asarray(model.wrench, dtype=float),
-                    mean, std, model.axis_names)
 
 
 @dataclass(frozen=True)
@@ -175,24 +136,26 @@ class AssessView:
         threshold: p(success) below which the part fails.
         run_wrench: ndarray of shape (n_steps, n_axes), the run DTW-aligned onto the
             demo, on the demo's modelled axes (``band.axes``).
-        band: the demo GP's posterior (:class:`DemoBand`).
+        band: the band the run was judged against (:class:`~mapcli.reasons.Band`).
+        demo_wrench: ndarray of shape (n_steps, n_axes), the demo's measured wrench.
         training: the classifier's training set (:class:`TrainingSet`).
         votes: ndarray of shape (n_axes,), per-axis ``ln N(m_k | success) - ln N(m_k | failure)``
-            (eq. 7): positive axes speak for success, negative ones for failure.
+            (seed eq. 7): positive axes speak for success, negative ones for failure.
         dtw_mean_cost_m: the DTW alignment's mean cost (metres of position mismatch).
     """
 
     assessment: Any
     threshold: float
     run_wrench: np.ndarray
-    band: DemoBand
+    band: Band
+    demo_wrench: np.ndarray
     training: TrainingSet
     votes: np.ndarray
     dtw_mean_cost_m: float | None
 
 
 def axis_votes(classifier: Any, features: Sequence[float]) -> np.ndarray:
-    """Per-axis log-likelihood ratio ``ln N(m_k|success) - ln N(m_k|failure)`` (eq. 7).
+    """Per-axis log-likelihood ratio ``ln N(m_k|success) - ln N(m_k|failure)`` (seed eq. 7).
     (n_axes,)"""
     log_normal = classifier.axis_log_likelihood(np.asarray(features, dtype=float))[0]  # (2, n)
     s, f = classifier.classes.index(SUCCESS), classifier.classes.index(FAILURE)
@@ -200,16 +163,17 @@ def axis_votes(classifier: Any, features: Sequence[float]) -> np.ndarray:
 
 
 def assessment_view(assessor: Any, assessment: Any, *, threshold: float,
-                    training: TrainingSet | None = None, band: DemoBand | None = None
-                    ) -> AssessView:
+                    training: TrainingSet | None = None) -> AssessView:
     """What a picture of ``assessment`` needs, from the aligned run it carries (no re-ingest).
 
     Args:
         assessor: the :class:`~mapcli.station.Assessor` that made ``assessment``.
         assessment: its :class:`~mapcli.station.Assessment`.
         threshold: the verdict threshold used.
-        training, band: reuse these across logs (they depend on the model only).
+        training: reuse it across logs (it depends on the model only).
     """
+    from mapcli.station import run_band
+
     demo = assessor.demo
     run = assessment.run
     assert run is not None, "an Assessment made by Assessor.assess carries its run"
@@ -218,7 +182,7 @@ def assessment_view(assessor: Any, assessment: Any, *, threshold: float,
     return AssessView(
         assessment=assessment, threshold=threshold,
         run_wrench=wrench[:, list(axis_columns(demo.axes))],
-        band=band if band is not None else demo_band(demo.run.t, demo.model),
+        band=run_band(demo, run), demo_wrench=np.asarray(demo.model.wrench, dtype=float),
         training=training if training is not None else training_set(assessor.model_dir),
         votes=axis_votes(assessor.classifier, assessment.features),
         dtw_mean_cost_m=float(cost) if cost is not None else None)
@@ -352,48 +316,40 @@ def _feature_scale(ax: Any, values: np.ndarray) -> None:
         ax.set_yscale("log")
 
 
-OFF_BAND_MIN_SHARE = 0.05
-"""A step is off the band only if it is also this share of the demo's range off the mean."""
-
-
-def off_band(run: np.ndarray, band: DemoBand, k: int) -> np.ndarray:
-    """Steps where the run leaves the demo's band on axis k, shape (n_steps,) bool.
-
-    Outside ``mean +- 2 std`` and off the mean by more than 5 % of the demo's range
-    on that axis, so that sensor-noise-sized offsets in a tight band (no contact)
-    are not flagged.
-    """
-    span = float(np.ptp(band.wrench[:, k])) if band.wrench.size else 0.0
-    limit = np.maximum(2.0 * band.std[:, k], OFF_BAND_MIN_SHARE * span)
-    return np.asarray(np.abs(run[:, k] - band.mean[:, k]) > limit)
-
-
 def draw_assessment(view: AssessView, path: str | os.PathLike[str]) -> Path:
     """Write the assessment picture of one log (PNG) and return its path."""
     a = view.assessment
     passed = a.verdict == "pass"
     colour = PASS_COLOUR if passed else FAIL_COLOUR
     figure = _figure()
-    dtw = (f", DTW mean mismatch {1000 * view.dtw_mean_cost_m:.1f} mm"
+    _verdict_frame(figure, colour)
+    reasons = tuple(getattr(a, "reasons", ()))
+    first = reasons[0] if reasons else None
+    dtw = (f", path mismatch with the demo {1000 * view.dtw_mean_cost_m:.1f} mm"
            if view.dtw_mean_cost_m is not None else "")
-    feature = FEATURE_LABELS.get(a.feature_kind, a.feature_kind)
+    if first is None:
+        why = "the run stayed inside the band on every axis"
+    else:
+        more = f" (+{len(reasons) - 1} more)" if len(reasons) > 1 else ""
+        why = f"{'note' if passed else 'why'}: {first.text}{more}"
     lines = [a.log,
              f"p(success) {a.p_success:.3f}: {a.verdict.upper()} (threshold {view.threshold:g})"
-             f"{dtw}",
+             f"{dtw}", why,
              f"model {_short(a.model, 36)}, demo {a.demo}, trained on "
-             f"{view.training.labels.count(SUCCESS)} successes + "
-             f"{view.training.labels.count(FAILURE)} failures",
-             f"right of each axis: its {a.feature_kind} feature ({feature}) vs training runs;",
-             "above it, the class it favours: ln N(m|succ.) − ln N(m|fail.) (eq. 7)"]
+             f"{view.training.labels.count(SUCCESS)} good + "
+             f"{view.training.labels.count(FAILURE)} failed",
+             "right of each axis: this run's difference from the demo vs the training runs"]
     lines += [f"warning: {w}" for w in a.warnings[:1]]  # all of them are in the table/JSON
-    _banner(figure, (0.01, 0.845, 0.98, 0.15), "PASS" if passed else "FAIL", colour,
+    _banner(figure, (0.015, 0.845, 0.97, 0.14), "PASS" if passed else "FAIL", colour,
             f"p(success) {a.p_success:.2f}", lines)
 
-    outer = figure.add_gridspec(2, 3, left=0.055, right=0.985, bottom=0.09, top=0.79,
-                                wspace=0.3, hspace=0.34)
+    outer = figure.add_gridspec(2, 3, left=0.055, right=0.98, bottom=0.12, top=0.79,
+                                wspace=0.3, hspace=0.36)
     rng = np.random.default_rng(_JITTER_SEED)
     band, run = view.band, view.run_wrench
     training = view.training
+    half = band.half_width(REASON_Z)
+    outside_all = band.outside(run, REASON_Z)
     handles: dict[str, Any] = {}
     for j, axis in enumerate(AXES):
         row, col = divmod(j, 3)
@@ -401,31 +357,27 @@ def draw_assessment(view: AssessView, path: str | os.PathLike[str]) -> Path:
             _not_modelled(figure.add_subplot(outer[row, col]), j)
             continue
         k = band.axes.index(axis)  # its column in the band, the run and the features
-        cell = outer[row, col].subgridspec(1, 2, width_ratios=[4.0, 1.2], wspace=0.32)
+        cell = outer[row, col].subgridspec(1, 2, width_ratios=[4.0, 1.2], wspace=0.38)
         ax = figure.add_subplot(cell[0])
-        lo = band.mean[:, k] - 2 * band.std[:, k]
-        hi = band.mean[:, k] + 2 * band.std[:, k]
-        handles["band"] = ax.fill_between(band.t_s, lo, hi, color=DEMO_COLOUR, alpha=0.2,
-                                          linewidth=0, label="demo GP mean ± 2σ")
-        handles["mean"], = ax.plot(band.t_s, band.mean[:, k], color=DEMO_COLOUR, linewidth=2,
-                                   label="demo GP mean ± 2σ")
-        handles["demo"], = ax.plot(band.t_s, band.wrench[:, k], color=DEMO_COLOUR,
-                                   linewidth=0, marker=".", markersize=3, alpha=0.5,
-                                   label="demo (measured)")
-        handles["run"], = ax.plot(band.t_s, run[:, k], color=RUN_COLOUR, linewidth=1.8,
-                                  label="this run (DTW-aligned)")
-        outside = off_band(run, band, k)
+        lo, hi = band.mean[:, k] - half[:, k], band.mean[:, k] + half[:, k]
+        handles["band"] = ax.fill_between(band.t, lo, hi, color=DEMO_COLOUR, alpha=0.2,
+                                          linewidth=0)
+        handles["mean"], = ax.plot(band.t, band.mean[:, k], color=DEMO_COLOUR, linewidth=2)
+        handles["demo"], = ax.plot(band.t, view.demo_wrench[:, k], color=DEMO_COLOUR,
+                                   linewidth=0, marker=".", markersize=3, alpha=0.5)
+        handles["run"], = ax.plot(band.t, run[:, k], color=RUN_COLOUR, linewidth=1.8)
+        outside = outside_all[:, k]
         if outside.any():
-            handles["out"] = ax.scatter(band.t_s[outside], run[outside, k], s=14,
-                                        color=FAIL_COLOUR, zorder=4,
-                                        label="run off the band")
-        share = float(outside.mean())
+            handles["out"] = ax.scatter(band.t[outside], run[outside, k], s=14,
+                                        color=FAIL_COLOUR, zorder=4)
+        if first is not None and first.axis == axis:
+            _highlight(ax, first, FAIL_COLOUR if not passed else "#555555")
         ax.set_title(f"{AXIS_NAMES[j]} ({UNITS[j]})", fontsize=16, loc="left",
                      fontweight="bold")
-        ax.set_title(f"off band {share:.0%}", fontsize=12, loc="right", color="#444444")
+        ax.set_title(f"off band {float(outside.mean()):.0%}", fontsize=12, loc="right",
+                     color="#444444")
         ax.set_ylabel(f"{'force' if j < 3 else 'torque'} ({UNITS[j]})", fontsize=12)
-        if row == 1:
-            ax.set_xlabel("time along the demonstration (s)", fontsize=12)
+        ax.set_xlabel("time along the demonstration (s)", fontsize=11)
         ax.tick_params(labelsize=11)
         ax.grid(alpha=0.3)
         ax.margins(x=0.01)
@@ -436,38 +388,70 @@ def draw_assessment(view: AssessView, path: str | os.PathLike[str]) -> Path:
         run_value = float(a.features[k])
         fx.axhline(run_value, color=RUN_COLOUR, linewidth=2.5, zorder=5)
         handles["value"] = fx.scatter([0.5], [run_value], marker="D", s=70, color=RUN_COLOUR,
-                                      zorder=6, label="this run's feature")
+                                      zorder=6)
         _feature_scale(fx, np.append(values, run_value))
         vote = float(view.votes[k])
-        side = "succ." if vote > 0 else "fail."
-        strength = (f"{vote:+.1f}" if abs(vote) < 10 else f"{vote:+.0f}" if abs(vote) < 100
-                    else ("+" if vote > 0 else "-") + "99+")
+        side = "like good" if vote > 0 else "like failed"
         tone = SUCCESS_COLOUR if vote > 0 else FAILURE_COLOUR
         if abs(vote) < 0.05:
-            side, strength, tone = "even", "0.0", "#444444"
-        fx.set_title(f"{side} {strength}".replace("-", "−"), fontsize=12, color=tone,
-                     fontweight="bold")
-        # Only where the run sits among the classes matters here; the values (often
-        # alike to five digits) are in the table and the JSON line.
-        fx.tick_params(labelsize=10, labelleft=False)
+            side, tone = "no lean", "#444444"
+        fx.set_title(side, fontsize=12, color=tone, fontweight="bold")
+        fx.tick_params(labelsize=9)
         fx.yaxis.set_minor_formatter(_no_labels())
+        fx.yaxis.set_major_locator(_few_ticks(fx))
         fx.grid(alpha=0.3, axis="y")
     from matplotlib.lines import Line2D
 
-    legend = [(handles["demo"], "demo (measured)"),
-              ((handles["band"], handles["mean"]), "demo GP mean ± 2σ"),
-              (handles["run"], "this run (DTW-aligned)"),
+    legend = [(handles["demo"], "demo"),
+              ((handles["band"], handles["mean"]), "band (expected here)"),
+              (handles["run"], "this run"),
               (handles.get("out") or Line2D([], [], color=FAIL_COLOUR, marker="o",
-                                            linewidth=0), "run off the band"),
+                                            linewidth=0), "off the band"),
               (Line2D([], [], color=SUCCESS_COLOUR, marker="o", linewidth=0, markersize=8),
-               "training successes"),
+               "good training runs"),
               (Line2D([], [], color=FAILURE_COLOUR, marker="s", linewidth=0, markersize=8),
-               "training failures"),
-              (handles["value"], "this run's feature")]
+               "failed training runs"),
+              (handles["value"], "this run's difference from demo")]
     figure.legend([h for h, _ in legend], [t for _, t in legend], loc="lower center",
-                  ncol=7, fontsize=12, frameon=False, bbox_to_anchor=(0.5, 0.0),
+                  ncol=7, fontsize=12, frameon=False, bbox_to_anchor=(0.5, 0.015),
                   handletextpad=0.4, columnspacing=1.3, markerscale=1.4)
     return _save(figure, Path(path))
+
+
+FRAME_PX = 14
+"""Width of the verdict-coloured frame around an assessment picture, pixels."""
+
+
+def _verdict_frame(figure: Any, colour: str) -> None:
+    """A thick frame in the verdict's colour around the whole picture: PASS and FAIL
+    differ at a glance, even in a thumbnail."""
+    from matplotlib.patches import Rectangle
+
+    w, h = FIGSIZE_IN[0] * DPI, FIGSIZE_IN[1] * DPI
+    dx, dy = FRAME_PX / w, FRAME_PX / h
+    for x, y, width, height in ((0, 0, 1, dy), (0, 1 - dy, 1, dy), (0, 0, dx, 1),
+                                (1 - dx, 0, dx, 1)):
+        figure.patches.append(Rectangle((x, y), width, height, transform=figure.transFigure,
+                                        facecolor=colour, edgecolor="none", zorder=10))
+
+
+def _highlight(ax: Any, reason: Any, colour: str) -> None:
+    """The first reason on its axis: the span shaded, the axes framed, the reason labelled."""
+    ax.axvspan(reason.t_start, reason.t_end, color=colour, alpha=0.16, linewidth=0,
+               zorder=0)
+    for spine in ax.spines.values():
+        spine.set_edgecolor(colour)
+        spine.set_linewidth(3.0)
+    ax.text(0.5, 0.97, reason.short.replace(" low ", " below the band ")
+            .replace(" high ", " above the band "), transform=ax.transAxes, ha="center",
+            va="top", fontsize=12, fontweight="bold", color=colour, zorder=6,
+            bbox={"facecolor": "white", "edgecolor": colour, "alpha": 0.9, "pad": 3})
+
+
+def _few_ticks(ax: Any) -> Any:
+    from matplotlib.ticker import LogLocator, MaxNLocator
+
+    return LogLocator(numticks=4) if ax.get_yscale() == "log" else MaxNLocator(4)
 
 
 def _not_modelled(ax: Any, j: int) -> None:
@@ -579,7 +563,6 @@ class AssessmentPictures:
     def __init__(self, assessor: Any, threshold: float) -> None:
         self.assessor = assessor
         self.threshold = threshold
-        self.band = demo_band(assessor.demo.run.t, assessor.demo.model)
         self.training = training_set(assessor.model_dir)
         self.written: list[Path] = []
 
@@ -588,7 +571,7 @@ class AssessmentPictures:
             picture = draw_error(result.log, result.error, path)
         else:
             view = assessment_view(self.assessor, result, threshold=self.threshold,
-                                   training=self.training, band=self.band)
+                                   training=self.training)
             picture = draw_assessment(view, path)
         self.written.append(picture)
         return picture

@@ -3,7 +3,8 @@
 Train: fit the demo's six wrench GPs once (``fit_demo``); for each labelled
 reproduction ingest it, DTW-align it to the demo, fit its six GPs and compute
 the similarity features against the demo's; fit Gaussian Naive Bayes on them
-(``train``). Apply: the same for one new run, then p(success) (``assess``).
+(``train``). Apply: the same for one new run, then p(success) and the reasons:
+where the run left its band (``assess``, :mod:`mapcli.reasons`).
 
 Axes that are constant in the demo (a 3-axis force sensor's torques) are not
 modelled: the demo's GPs, every run's GPs, the features and the classifier cover
@@ -46,7 +47,7 @@ from mapcli.errors import (
 from mapcli.features import DEFAULT_FEATURE_KIND, check_feature_kind
 from mapcli.ingest import IngestSettings, ingest, prepare_run
 from mapcli.labels import FAILURE, SUCCESS, LabelledLog, check_training_set
-from mapcli.model.axes import AXES, live_axes
+from mapcli.model.axes import AXES, axis_columns, live_axes
 from mapcli.model.gp import AxisGP, WrenchModel
 from mapcli.model.kernel import KERNEL, InputScaling
 from mapcli.model.numerics import job_count
@@ -65,6 +66,7 @@ from mapcli.model_store import (
     writer_lock,
 )
 from mapcli.pool import can_fork, forked_map
+from mapcli.reasons import Band, Reason, find_reasons, judging_band
 from mapcli.runs import Run, load_run, run_to_bytes
 from mapcli.validation import confusion, leave_one_out
 
@@ -262,6 +264,9 @@ class Assessment:
     elapsed_s: float
     warnings: tuple[str, ...]
     axes: tuple[str, ...] = AXES  # the demo's live (modelled) axes
+    reasons: tuple[Reason, ...] = ()
+    """Where the run left the band (:mod:`mapcli.reasons`), most severe first. What the
+    band says, not the verdict: a PASS can carry reasons and a FAIL none."""
     run: Run | None = field(default=None, repr=False, compare=False)
     """The run as assessed (aligned to the demo): what a report picture draws."""
 
@@ -276,6 +281,7 @@ class Assessment:
             "model": self.model,
             "elapsed_s": round(self.elapsed_s, 3),
             "warnings": list(self.warnings),
+            "reasons": [reason.to_json() for reason in self.reasons],
         }
 
 
@@ -305,6 +311,7 @@ class Assessor:
         with naming(path):
             run = prepare_run(path, self.demo, recover=recover)
             features = run_features(self.demo, run, self.feature_kind, jobs=jobs)
+            reasons = run_reasons(self.demo, run)
         p = float(self.classifier.p_success(features[None, :])[0])
         warnings = list(run.warnings)
         if run.meta.recovered:
@@ -317,7 +324,18 @@ class Assessor:
             features=tuple(float(v) for v in features), feature_kind=self.feature_kind,
             demo=self.demo.name, model=str(self.model_dir),
             elapsed_s=time.perf_counter() - started, warnings=tuple(warnings),
-            axes=self.demo.axes, run=run)
+            axes=self.demo.axes, reasons=reasons, run=run)
+
+
+def run_band(demo: Demo, run: Run) -> Band:
+    """The band ``run`` (aligned to ``demo``) is judged against (:func:`judging_band`)."""
+    return judging_band(demo.model, run.t, run.position, run.orientation)
+
+
+def run_reasons(demo: Demo, run: Run) -> tuple[Reason, ...]:
+    """Where ``run`` (aligned to ``demo``) left its band, most severe first."""
+    wrench = np.asarray(run.wrench)[:, list(axis_columns(demo.axes))]
+    return find_reasons(run_band(demo, run), wrench)
 
 
 def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor:

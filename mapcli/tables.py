@@ -86,16 +86,33 @@ class AssessTable:
     def print(self) -> None:
         # One model per batch, so every assessed row has the same (the demo's live) axes.
         axes = next((r.axes for r in self.rows if not hasattr(r, "error")), AXES)
-        table = _table("log", "verdict", "p(success)", *axes, "time s")
+        table = _table("log", "verdict", "p(success)", *axes, "time s", "why")
         for r in self.rows:
             if hasattr(r, "error"):
                 table.add_row(r.log, "[bold yellow]ERROR[/bold yellow]", "", *[""] * len(axes),
-                              "")
+                              "", "")
                 continue
             verdict = "[bold green]PASS[/]" if r.verdict == "pass" else "[bold red]FAIL[/]"
             table.add_row(r.log, verdict, f"{r.p_success:.3f}",
-                          *(f"{v:.3f}" for v in r.features), f"{r.elapsed_s:.2f}")
+                          *(f"{v:.3f}" for v in r.features), f"{r.elapsed_s:.2f}",
+                          why_text(r))
         self.console.print(table)
+
+
+def why_text(result: Any) -> str:
+    """The ``why`` cell of a FAIL: its first reason, short (``Tz low 4.3-5.1 s +2 more``).
+
+    Empty for a PASS: the reasons are what the band says and the verdict is the
+    classifier's; today's one-demo band flags nearly every good run too
+    (mapcli/reasons.py), so listing them beside a PASS would read as a contradiction.
+    Its reasons stay in ``--json`` and the report.
+    """
+    if result.verdict == "pass":
+        return ""
+    if not result.reasons:
+        return "in band"
+    more = len(result.reasons) - 1
+    return result.reasons[0].short + (f" +{more} more" if more else "")
 
 
 def _settings_text(ingest: Any) -> str:

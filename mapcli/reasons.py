@@ -1,0 +1,222 @@
+"""Why a run looks the way it does: the axes and time spans where it left the success band.
+
+The band a run is judged against (:func:`judging_band`) is, today, the demo GP's
+posterior predictive distribution of a new measurement, noise included, at the
+RUN's own goal-relative inputs (the run DTW-aligned onto the demo's time steps):
+per axis k, ``mean_k(x) = K_*^T K^-1 w_k`` and ``sd_k(x) = sqrt(var f_k(x) +
+sigma2_k)`` (:meth:`~mapcli.model.gp.WrenchModel.predict` with ``noise=True``).
+It follows the pose, not the clock: where the run is, the demo says what force
+to expect there. Every caller goes through :func:`judging_band`, so a band learned
+from the training successes can replace it in one place.
+
+:func:`find_reasons` turns a band and the run's measured wrench into
+:class:`Reason` records: per axis, the stretches of steps where the standardised
+residual ``z = (w - mean) / sd`` is beyond ``+-z`` (above and below apart),
+one-step gaps bridged, stretches shorter than ``min_steps`` dropped, ordered by
+severity (the area beyond the threshold, ``sum (|z| - z) dt`` in sd·s).
+
+Times are on the band's clock: for an assessed run, the demonstration's time
+steps the run was aligned onto (the report picture's x axis).
+
+A step is outside where ``|w - mean| > max(z sd, floor)``; the floor
+(:data:`REASON_FLOOR_SHARE` of the demo's range on that axis, as the report picture
+always had) keeps sensor-noise-sized offsets in a tight band (no contact) quiet.
+
+The defaults (``z = 3``, ``min_steps = 3``) were measured on the tuning logs only
+(``mapcli simulate --seed 1``: 210 labelled runs in 11 datasets, each judged
+against its own dataset's demo; ``python benchmarks/tune_reasons.py
+/work/tune_seed1``), never on the sample logs:
+
+    successes with >= 1 reason: 100 %    failures with >= 1 reason: 98 %
+
+Today's band does NOT separate good runs from bad ones: the successes of the
+tuning logs leave a one-demo band as often and as far as the failures do (the
+largest ``|z|`` per run ranks failures above successes with AUC 0.49; the best
+point of a grid over z 2-8, min_steps 1-20 and a floor of 5-100 % of the demo's
+range was 55 % of successes vs 68 % of failures, at a floor of 75 % of the range
+and 20 steps, which hides every short excursion; z 8 with 20 steps: 55 % vs 57 %).
+What a reason says today is "here the run departs from the demonstration", which
+is what the report draws;
+whether that matters is the classifier's verdict. A band learned from the
+training successes will replace :func:`judging_band` (one place), and the
+threshold must then be re-measured with that script.
+
+Nothing here prints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mapcli.model.axes import AXES
+from mapcli.model.gp import WrenchModel
+from mapcli.model.kernel import embed_inputs
+from mapcli.model.numerics import single_threaded_blas
+
+REASON_Z = 3.0
+"""A step is outside the band where ``|w - mean| > REASON_Z * sd``."""
+
+REASON_MIN_STEPS = 3
+"""Stretches outside the band shorter than this many steps (after bridging) are blips."""
+
+REASON_FLOOR_SHARE = 0.05
+"""The band's half-width is at least this share of the demo's range on that axis."""
+
+DISPLAY = dict(zip(AXES, ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz"), strict=True))
+UNIT = dict(zip(AXES, ("N", "N", "N", "N·m", "N·m", "N·m"), strict=True))
+
+
+@dataclass(frozen=True)
+class Band:
+    """Where a run's measured wrench is expected to lie, per step and axis.
+
+    Attributes:
+        t: ndarray of shape (N,), seconds of the run's time steps.
+        mean: ndarray of shape (N, n_axes), expected wrench (N, N·m).
+        sd: ndarray of shape (N, n_axes), > 0, the spread of a measurement about ``mean``.
+        axes: the axes, one per column, a subsequence of :data:`~mapcli.model.axes.AXES`.
+        floor: ndarray of shape (n_axes,), the least half-width of the band (N, N·m),
+            or None for none.
+    """
+
+    t: np.ndarray
+    mean: np.ndarray
+    sd: np.ndarray
+    axes: tuple[str, ...]
+    floor: np.ndarray | None = None
+
+    def z(self, wrench: np.ndarray) -> np.ndarray:
+        """Standardised residual ``(wrench - mean) / sd``, shape (N, n_axes)."""
+        return (np.asarray(wrench, dtype=float) - self.mean) / self.sd
+
+    def half_width(self, z: float = REASON_Z) -> np.ndarray:
+        """``max(z sd, floor)``, shape (N, n_axes): how far from ``mean`` is still inside."""
+        width = z * self.sd
+        return width if self.floor is None else np.maximum(width, self.floor)
+
+    def outside(self, wrench: np.ndarray, z: float = REASON_Z) -> np.ndarray:
+        """Steps outside the band, shape (N, n_axes) bool."""
+        return np.asarray(np.abs(np.asarray(wrench, dtype=float) - self.mean)
+                          > self.half_width(z))
+
+
+@dataclass(frozen=True)
+class Reason:
+    """One stretch of time in which a run left the band on one axis.
+
+    Attributes:
+        axis: the axis (``"tz"``), one of the band's axes.
+        direction: ``"above"`` or ``"below"`` the band.
+        t_start, t_end: first and last step of the stretch, seconds.
+        peak_sd: the largest excursion, signed, in sd units (``z`` at that step).
+        peak: the same step's ``w - mean``, signed, in N or N·m.
+        severity: ``sum (|z| - threshold) dt`` over the stretch, sd·s: what orders reasons.
+    """
+
+    axis: str
+    direction: str
+    t_start: float
+    t_end: float
+    peak_sd: float
+    peak: float
+    severity: float
+
+    @property
+    def unit(self) -> str:
+        return UNIT.get(self.axis, "")
+
+    @property
+    def text(self) -> str:
+        """``Tz below the success band 4.3-5.1 s (peak 3.2 sd, -0.41 N·m)``."""
+        return (f"{DISPLAY.get(self.axis, self.axis)} {self.direction} the success band "
+                f"{self.t_start:.1f}-{self.t_end:.1f} s (peak {abs(self.peak_sd):.1f} sd, "
+                f"{self.peak:+.3g} {self.unit})")
+
+    @property
+    def short(self) -> str:
+        """``Tz low 4.3-5.1 s``: for a table cell."""
+        word = "high" if self.direction == "above" else "low"
+        return (f"{DISPLAY.get(self.axis, self.axis)} {word} "
+                f"{self.t_start:.1f}-{self.t_end:.1f} s")
+
+    def to_json(self) -> dict[str, object]:
+        return {"axis": self.axis, "direction": self.direction,
+                "t_start_s": round(self.t_start, 3), "t_end_s": round(self.t_end, 3),
+                "peak_sd": round(self.peak_sd, 3), "peak": float(f"{self.peak:.4g}"),
+                "unit": self.unit, "text": self.text}
+
+
+def judging_band(model: WrenchModel, t: np.ndarray, position: np.ndarray,
+                 orientation: np.ndarray) -> Band:
+    """The band a run is judged against: the demo GP's predictive at the run's inputs.
+
+    Args:
+        model: the demo's fitted :class:`~mapcli.model.gp.WrenchModel`.
+        t: ndarray of shape (N,), the run's time steps, seconds (aligned onto the demo).
+        position: ndarray of shape (N, 3), the run's goal-relative position, metres.
+        orientation: ndarray of shape (N, 4), the run's goal-relative quaternions.
+
+    Returns:
+        A :class:`Band` on the model's axes, floored at :data:`REASON_FLOOR_SHARE` of
+        the demo's range per axis.
+    """
+    inputs = embed_inputs(t, position, orientation, model.scaling)
+    n = inputs.shape[0]
+    mean = np.empty((n, len(model.axes)))
+    sd = np.empty((n, len(model.axes)))
+    with single_threaded_blas():  # reproducible bits, as everywhere else
+        for k in range(len(model.axes)):
+            mean[:, k], sd[:, k] = model.predict(inputs, k, return_std=True, noise=True)
+    floor = REASON_FLOOR_SHARE * np.ptp(np.asarray(model.wrench, dtype=float), axis=0)
+    return Band(np.asarray(t, dtype=float), mean, sd, model.axis_names, floor)
+
+
+def find_reasons(band: Band, wrench: np.ndarray, *, z: float = REASON_Z,
+                 min_steps: int = REASON_MIN_STEPS) -> tuple[Reason, ...]:
+    """The stretches where ``wrench`` leaves ``band``, most severe first.
+
+    Args:
+        band: the band (N steps, n_axes).
+        wrench: ndarray of shape (N, n_axes), the measured wrench on the band's axes.
+        z: threshold in sd units.
+        min_steps: shortest stretch kept, in steps (after one-step gaps are bridged).
+
+    Returns:
+        The reasons, by decreasing severity (ties: larger peak first, then axis order).
+    """
+    wrench = np.asarray(wrench, dtype=float)
+    scores = band.z(wrench)
+    outside = band.outside(wrench, z)
+    t = band.t
+    dt = np.gradient(t) if t.size > 1 else np.ones_like(t)
+    reasons = []
+    for k, axis in enumerate(band.axes):
+        for direction, sign in (("above", 1.0), ("below", -1.0)):
+            signed = sign * scores[:, k]
+            for start, stop in _stretches(outside[:, k] & (signed > 0), min_steps):
+                part = slice(start, stop)
+                peak = start + int(np.argmax(signed[part]))
+                reasons.append(Reason(
+                    axis=axis, direction=direction, t_start=float(t[start]),
+                    t_end=float(t[stop - 1]), peak_sd=float(scores[peak, k]),
+                    peak=float(wrench[peak, k] - band.mean[peak, k]),
+                    severity=float(np.sum((signed[part] - z).clip(min=0) * dt[part]))))
+    # A floored step can be outside with |z| < z: its severity share is then 0, and the
+    # stretch still ranks by its peak among equals.
+    order = sorted(range(len(reasons)), key=lambda i: (-reasons[i].severity,
+                                                       -abs(reasons[i].peak_sd), i))
+    return tuple(reasons[i] for i in order)
+
+
+def _stretches(outside: np.ndarray, min_steps: int) -> list[tuple[int, int]]:
+    """``[start, stop)`` of the runs of True in ``outside`` (N,), one-step gaps bridged,
+    at least ``min_steps`` long."""
+    bridged = outside.copy()
+    if outside.size >= 3:  # a lone inside step between two outside ones is outside
+        bridged[1:-1] |= outside[:-2] & outside[2:]
+    edges = np.diff(np.concatenate(([0], bridged.astype(np.int8), [0])))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return [(int(a), int(b)) for a, b in zip(starts, stops, strict=True)
+            if b - a >= max(min_steps, 1)]
