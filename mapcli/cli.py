@@ -379,9 +379,12 @@ def assess(
 ) -> None:
     """Assess runs: PASS/FAIL and p(success) per log. Exit 0 all pass, 1 any fail, 2 trouble.
 
+    Each result carries its reasons: the axes and time spans where the run left its band
+    (the table's "why" column for a FAIL; "reasons" in --json).
+
     With --report DIR, also writes DIR/<log stem>.png per log: the verdict, the run's six
-    wrench axes against the demo GP's mean and 2-sigma band, and each axis's feature
-    against the training runs of each class (a log that cannot be assessed gets an
+    wrench axes against their band with the first reason highlighted, and each axis's
+    feature against the training runs of each class (a log that cannot be assessed gets an
     ERROR picture). With --json, each line then carries "report": its path.
 
     \b

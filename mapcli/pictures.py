@@ -52,6 +52,7 @@ FEATURE_LABELS = {"paper": "difference from demo (share)",
 PASS_COLOUR, FAIL_COLOUR, ERROR_COLOUR = "#1b7837", "#c51b1b", "#b8860b"
 SUCCESS_COLOUR, FAILURE_COLOUR = "#009e73", "#d55e00"
 DEMO_COLOUR, RUN_COLOUR = "#0072b2", "#111111"
+HIGHLIGHT_COLOUR = "#e69f00"  # the first reason's axis and span; used for nothing else
 FIGSIZE_IN, DPI = (16.0, 9.0), 120  # 1920 x 1080 px: a station screen
 _JITTER_SEED = 0
 
@@ -318,6 +319,11 @@ def _feature_scale(ax: Any, values: np.ndarray) -> None:
 
 def draw_assessment(view: AssessView, path: str | os.PathLike[str]) -> Path:
     """Write the assessment picture of one log (PNG) and return its path."""
+    return _save(assessment_figure(view), Path(path))
+
+
+def assessment_figure(view: AssessView) -> Any:
+    """The assessment picture of one log, as a matplotlib Figure (Agg canvas)."""
     a = view.assessment
     passed = a.verdict == "pass"
     colour = PASS_COLOUR if passed else FAIL_COLOUR
@@ -371,7 +377,7 @@ def draw_assessment(view: AssessView, path: str | os.PathLike[str]) -> Path:
             handles["out"] = ax.scatter(band.t[outside], run[outside, k], s=14,
                                         color=FAIL_COLOUR, zorder=4)
         if first is not None and first.axis == axis:
-            _highlight(ax, first, FAIL_COLOUR if not passed else "#555555")
+            _highlight(ax, first)
         ax.set_title(f"{AXIS_NAMES[j]} ({UNITS[j]})", fontsize=16, loc="left",
                      fontweight="bold")
         ax.set_title(f"off band {float(outside.mean()):.0%}", fontsize=12, loc="right",
@@ -415,7 +421,7 @@ def draw_assessment(view: AssessView, path: str | os.PathLike[str]) -> Path:
     figure.legend([h for h, _ in legend], [t for _, t in legend], loc="lower center",
                   ncol=7, fontsize=12, frameon=False, bbox_to_anchor=(0.5, 0.015),
                   handletextpad=0.4, columnspacing=1.3, markerscale=1.4)
-    return _save(figure, Path(path))
+    return figure
 
 
 FRAME_PX = 14
@@ -435,9 +441,12 @@ def _verdict_frame(figure: Any, colour: str) -> None:
                                         facecolor=colour, edgecolor="none", zorder=10))
 
 
-def _highlight(ax: Any, reason: Any, colour: str) -> None:
-    """The first reason on its axis: the span shaded, the axes framed, the reason labelled."""
-    ax.axvspan(reason.t_start, reason.t_end, color=colour, alpha=0.16, linewidth=0,
+def _highlight(ax: Any, reason: Any, colour: str = HIGHLIGHT_COLOUR) -> None:
+    """The first reason on its axis: the span shaded, the axes framed, the reason labelled.
+
+    The same for a PASS (whose banner calls it a note) and a FAIL (whose banner says why).
+    """
+    ax.axvspan(reason.t_start, reason.t_end, color=colour, alpha=0.22, linewidth=0,
                zorder=0)
     for spine in ax.spines.values():
         spine.set_edgecolor(colour)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 from helpers.cli import mapcli_argv, run_mapcli
-from helpers.png import assert_station_picture
+from helpers.png import assert_station_picture, colour_count, png_pixels
 from typer.testing import CliRunner
 
 pytest.importorskip("matplotlib")
@@ -44,6 +44,61 @@ def test_assess_report_writes_one_picture_per_log(assessed):
     assert [Path(r["report"]).name for r in records] == ["rep_01.png", "rep_08.png",
                                                          "junk.png"]
     assert "Traceback" not in result.stderr
+
+
+def test_a_pass_and_a_fail_differ_at_a_glance(assessed):
+    from mapcli.pictures import FAIL_COLOUR, FRAME_PX, PASS_COLOUR
+
+    _, pictures = assessed
+    passed, failed = png_pixels(pictures / "rep_01.png"), png_pixels(pictures / "rep_08.png")
+    frame = (slice(0, FRAME_PX // 2), slice(None))  # the top edge of the verdict frame
+    banner = (slice(30, 150), slice(30, 340))      # the verdict box
+    for region in (frame, banner):
+        assert colour_count(passed[region], PASS_COLOUR) > 0.5 * passed[region][..., 0].size
+        assert colour_count(failed[region], FAIL_COLOUR) > 0.5 * failed[region][..., 0].size
+        assert colour_count(passed[region], FAIL_COLOUR) == 0
+        assert colour_count(failed[region], PASS_COLOUR) == 0
+
+
+def test_the_first_reason_is_highlighted_only_when_there_is_one(toy_model, toy_dataset,
+                                                                 tmp_path):
+    from dataclasses import replace
+
+    from mapcli.pictures import HIGHLIGHT_COLOUR, assessment_view, draw_assessment
+    from mapcli.station import load_assessor
+
+    assessor = load_assessor(toy_model)
+    failed = assessor.assess(toy_dataset / "rep_08.mcap", jobs=1)
+    assert failed.reasons, "the toy failure leaves its band"
+    quiet = replace(failed, reasons=())  # the same run, as if it had stayed in its band
+    counts = []
+    for name, assessment in (("with.png", failed), ("without.png", quiet)):
+        view = assessment_view(assessor, assessment, threshold=0.5)
+        counts.append(colour_count(png_pixels(draw_assessment(view, tmp_path / name)),
+                                   HIGHLIGHT_COLOUR))
+    assert counts[0] > 500 and counts[1] == 0, counts
+
+
+def test_the_picture_speaks_plain_words_with_ticks_on_every_strip(toy_model, toy_dataset):
+    from matplotlib.text import Text
+
+    from mapcli.pictures import assessment_figure, assessment_view
+    from mapcli.station import load_assessor
+
+    assessor = load_assessor(toy_model)
+    view = assessment_view(assessor, assessor.assess(toy_dataset / "rep_08.mcap", jobs=1),
+                           threshold=0.5)
+    figure = assessment_figure(view)
+    figure.canvas.draw()  # tick labels are made at draw time
+    words = " ".join(t.get_text() for t in figure.findobj(Text))
+    for formula in ("eq.", "BC_k", "ln N", "σ", "−ln"):
+        assert formula not in words
+    assert "difference from demo" in words
+    plots = [ax for ax in figure.axes if ax.axison]
+    assert len(plots) == 2 * len(assessor.demo.axes)  # a wrench plot and a strip per axis
+    for ax in plots:
+        assert [t.get_text() for t in ax.get_yticklabels() if t.get_text()], ax.get_title()
+        assert [t.get_text() for t in ax.get_xticklabels() if t.get_text()], ax.get_title()
 
 
 def test_assess_report_is_byte_reproducible(assessed, toy_model, toy_dataset, tmp_path):

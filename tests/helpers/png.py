@@ -23,3 +23,20 @@ def assert_station_picture(path: Path) -> None:
     assert path.is_file(), path
     assert png_size(path) == STATION_SCREEN
     assert 30_000 < path.stat().st_size < 2_000_000
+
+
+def png_pixels(path: Path):
+    """The picture's RGB pixels, ndarray of shape (height, width, 3), uint8."""
+    import numpy as np
+    from PIL import Image
+
+    with Image.open(path) as image:
+        return np.asarray(image.convert("RGB"))
+
+
+def colour_count(pixels, colour: str) -> int:
+    """How many pixels are exactly ``colour`` (``"#rrggbb"``)."""
+    import numpy as np
+
+    rgb = np.array([int(colour[i:i + 2], 16) for i in (1, 3, 5)], dtype=np.uint8)
+    return int(np.all(pixels == rgb, axis=-1).sum())
