@@ -86,7 +86,8 @@ class AssessTable:
     def print(self) -> None:
         # One model per batch, so every assessed row has the same (the demo's live) axes.
         axes = next((r.axes for r in self.rows if not hasattr(r, "error")), AXES)
-        table = _table("log", "verdict", "p(success)", *axes, "time s", "why")
+        # time stays the last column: scripts and tests strip it as the one varying cell
+        table = _table("log", "verdict", "p(success)", *axes, "why", "time s")
         for r in self.rows:
             if hasattr(r, "error"):
                 table.add_row(r.log, "[bold yellow]ERROR[/bold yellow]", "", *[""] * len(axes),
@@ -94,8 +95,8 @@ class AssessTable:
                 continue
             verdict = "[bold green]PASS[/]" if r.verdict == "pass" else "[bold red]FAIL[/]"
             table.add_row(r.log, verdict, f"{r.p_success:.3f}",
-                          *(f"{v:.3f}" for v in r.features), f"{r.elapsed_s:.2f}",
-                          why_text(r))
+                          *(f"{v:.3f}" for v in r.features), why_text(r),
+                          f"{r.elapsed_s:.2f}")
         self.console.print(table)
 
 

@@ -238,14 +238,15 @@ def test_the_assess_table_has_a_time_column_and_fixed_decimals(toy_model, toy_da
                         toy_dataset / "rep_05.mcap")
     header, _, *rows = result.stdout.splitlines()
     assert [cell.strip() for cell in header.split("┃")] == [
-        "log", "verdict", "p(success)", "fx", "fy", "fz", "tx", "ty", "tz", "time s"]
+        "log", "verdict", "p(success)", "fx", "fy", "fz", "tx", "ty", "tz", "why", "time s"]
     assert len(rows) == 2
     for row in rows:
         cells = [cell.strip() for cell in row.split("│")]
         assert all(re.fullmatch(r"-?\d+\.\d{3}", c) for c in cells[2:9]), cells
-        assert re.fullmatch(r"\d+\.\d\d", cells[9]), cells
-    # Right-aligned fixed decimals: every row's decimal points line up.
-    points = {tuple(m.start() for m in re.finditer(r"\.", row.split("│", 1)[1])) for row in rows}
+        assert re.fullmatch(r"\d+\.\d\d", cells[10]), cells
+    # Right-aligned fixed decimals: every row's decimal points line up (the numbers' cells).
+    points = {tuple(m.start() for m in re.finditer(r"\.", "│".join(row.split("│")[1:9])))
+              for row in rows}
     assert len(points) == 1
 
 
