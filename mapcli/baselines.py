@@ -1,7 +1,7 @@
-"""What a QA engineer would try instead of mapcli, on the same aligned runs.
+"""What a QA engineer would try instead of mapcli, and the floors any method must clear.
 
-Both baselines work on runs already DTW-aligned to their demo (same N steps),
-so they see exactly what mapcli sees.
+The envelope and DTW baselines work on runs already DTW-aligned to their demo
+(same N steps), so they see exactly what mapcli sees.
 
 * :class:`EnvelopeCheck`: the window/envelope check of press-fit and
   screwdriver controllers. Per step and axis, the min/max band of the wrench of
@@ -16,6 +16,14 @@ so they see exactly what mapcli sees.
   (mapcli's own :func:`mapcli.alignment.dtw`, the same tested implementation
   used for alignment; tslearn would add a heavy dependency for one function),
   each axis divided by its standard deviation over the training runs.
+* :class:`MajorityClass`: always answers the training split's commoner label;
+  its p(success) is the training success fraction (so it has a Brier score). A
+  method that does not beat it detects nothing.
+* :func:`trivial_features`: the run's duration (seconds, before DTW alignment)
+  and its peak ``|wrench|`` per modelled axis, for the same Naive Bayes as mapcli.
+  It knows nothing about the task; where it scores well, the labels are told
+  apart by a confound (recording date, controller timeout, sensor offset), and
+  so might mapcli be.
 """
 
 from __future__ import annotations
@@ -98,3 +106,30 @@ class DtwNearestNeighbour:
             costs = [dtw(train / self.scale, w / self.scale).cost for train in self.wrenches]
             out.append(bool(self.is_success[int(np.argmin(costs))]))
         return np.array(out)
+
+
+@dataclass(frozen=True)
+class MajorityClass:
+    """p(success) = the training runs' success fraction, for every run (pass when >= 0.5)."""
+
+    p_success: float
+
+    @classmethod
+    def fit(cls, labels: Sequence[str]) -> MajorityClass:
+        return cls(float(np.mean([label == SUCCESS for label in labels])))
+
+    def predict(self, n: int) -> np.ndarray:
+        """(n,) the training success fraction."""
+        return np.full(n, self.p_success)
+
+
+def trivial_features(durations: np.ndarray, peaks: np.ndarray) -> np.ndarray:
+    """Features of the trivial baseline: duration and peak ``|wrench|`` per axis.
+
+    Args:
+        durations: (n_runs,) seconds, of each run as logged (before DTW alignment).
+        peaks: (n_runs, n_axes) largest ``|wrench|`` per modelled axis, same runs.
+    Returns:
+        (n_runs, 1 + n_axes).
+    """
+    return np.column_stack([np.asarray(durations, dtype=float), np.asarray(peaks, dtype=float)])

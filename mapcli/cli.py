@@ -325,7 +325,6 @@ def train(
 
             require_matplotlib()
             prepare_report_dir(report)
-        from mapcli.features import DEFAULT_FEATURE_KIND
         from mapcli.labels import FAILURE, SUCCESS, LabelledLog, read_labels
         from mapcli.model_store import resolve_model_dir
         from mapcli.station import train as fit
@@ -341,7 +340,7 @@ def train(
                 raise UsageError("no such log", path=example.path, hint="check the path")
         with _progress(len(examples), "features") as advance:
             summary = fit(resolve_model_dir(model_dir), examples, demo=demo,
-                          kind=features or DEFAULT_FEATURE_KIND, jobs=jobs, recover=recover,
+                          kind=features, jobs=jobs, recover=recover,
                           progress=advance)
     except MapcliError as error:
         _fail(error)
@@ -449,12 +448,16 @@ def evaluate(
     protocol: Annotated[list[str] | None, typer.Option(
         metavar="NAME", help="states, demos or loo (repeatable; default all).")] = None,
     features: Annotated[list[str] | None, typer.Option(
-        metavar="KIND", help="Feature kinds to compare (repeatable; default all).")] = None,
+        metavar="KIND", help="Feature kinds to compare beside the mapcli row (repeatable; "
+                             "default all).")] = None,
     baselines: Annotated[bool, typer.Option(
-        help="Also run the envelope and DTW 1-NN baselines.")] = False,
-    folds: Annotated[int | None, typer.Option(
+        help="Also run the envelope, DTW 1-NN, majority-class and trivial-features "
+             "baselines.")] = False,
+    folds: Annotated[int, typer.Option(
         metavar="K", callback=at_least(2),
-        help="K folds for the states protocol (default leave-one-out).")] = None,
+        help="K stratified folds for the states protocol.")] = 5,
+    corpus: Annotated[str, typer.Option(
+        metavar="TEXT", help="What the datasets are: heads the markdown, labels the JSON.")] = "",
     json_lines: Annotated[bool, typer.Option("--json", help="JSON Lines on stdout.")] = False,
     markdown: Annotated[bool, typer.Option(help="Markdown tables on stdout.")] = False,
     cache: Annotated[Path | None, typer.Option(
@@ -464,17 +467,24 @@ def evaluate(
 ) -> None:
     """Measure accuracy per dataset, protocol and feature kind, beside the seed's numbers.
 
+    Every row is held out: states is stratified K-fold within a dataset, loo
+    leave-one-out, demos trains on one dataset and assesses the task's others. The
+    mapcli row is exactly what fit-demo, train and assess do with their defaults.
+    Per protocol a summary gives each method's mean accuracy, pooled accuracy with
+    its Wilson 95 % interval, balanced accuracy, escape and false-reject rates and
+    Brier score; --json writes one line per row ("record": "score") and per summary.
+
     \b
     Example: mapcli evaluate sample_logs/screwing/dataset* --baselines --cache .mapcli-cache
     """
     _State.json = json_lines
     try:
         from mapcli.evaluation import (
-            BASELINES,
             PROTOCOLS,
             EvaluationTables,
             featurize,
             load_dataset,
+            method_names,
         )
         from mapcli.evaluation import evaluate as run_protocols
         from mapcli.features import FEATURE_KINDS, check_feature_kind
@@ -486,20 +496,21 @@ def evaluate(
                 raise UsageError(f"unknown protocol {name!r}", hint="use states, demos or loo")
         for name in kinds:
             check_feature_kind(name)
-        methods = kinds + (list(BASELINES) if baselines else [])
+        methods = list(method_names(kinds, baselines))
         loaded = [load_dataset(d) for d in datasets]
         total = sum(len(d.logs) for d in loaded)
         with _progress(total, "fitting runs") as advance:
             data = [featurize(d, jobs=jobs, cache=cache, progress=advance) for d in loaded]
         results = EvaluationTables(run_protocols(data, protocols=protocols, methods=methods,
-                                                 folds=folds))
+                                                 folds=folds), corpus=corpus, folds=folds)
     except MapcliError as error:
         _fail(error)
     from mapcli import tables
 
     if json_lines:
-        for score in results.scores:
-            sys.stdout.write(json.dumps(score.to_json()) + "\n")
+        records = [r.to_json() for r in results.scores] + [r.to_json() for r in results.summaries]
+        for record in records:
+            sys.stdout.write(json.dumps({"corpus": corpus, **record}) + "\n")
     elif markdown:
         command = "mapcli evaluate " + " ".join(sys.argv[2:])
         sys.stdout.write(tables.evaluation_markdown(results, methods, command))

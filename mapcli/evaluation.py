@@ -1,19 +1,30 @@
-"""`mapcli evaluate`: the seed's evaluation protocols, every feature kind and the baselines.
+"""`mapcli evaluate`: the shipped method, every feature kind and the baselines, held out.
 
 A dataset directory holds one demonstration (``demo.mcap``) and a ``labels.csv``
-of its reproductions (the ``sample_logs`` layout). Protocols (seed Section IV):
+of its reproductions (the ``sample_logs`` layout). Protocols (seed Section IV),
+each a separate computation, each counted once in every mean:
 
-* ``states``: within one dataset, cross-validation of the classifier over that
-  demo's reproductions (leave-one-out, or ``folds`` stratified-free contiguous folds).
+* ``states``: within one dataset, stratified k-fold cross-validation over that
+  demo's reproductions (:func:`mapcli.validation.stratified_folds`, k = 5 by
+  default): the seed trains on some reproductions and assesses the others.
   The seed's "generalization to start & target states" (Table II).
 * ``demos``: train on one dataset's reproductions (features relative to its demo)
   and assess the reproductions of every other dataset of the same task (features
   relative to their own demo). The seed's "generalization to demonstrations".
-* ``loo``: leave-one-out over one dataset with its confusion matrix (Tables III, IV).
+* ``loo``: leave-one-out over one dataset (the seed's Tables III, IV).
 
-Every run's six GPs are fitted once; all feature kinds come from the same fits,
-and the features are cached on disk per (log sha256, demo sha256, settings,
-mapcli version) so that comparing kinds or protocols does not refit.
+Methods (rows): ``mapcli`` is exactly what ``fit-demo`` + ``train`` + ``assess`` do
+with their shipped defaults (:func:`mapcli.validation.station_feature_kind`,
+:func:`mapcli.validation.station_classifier`, :data:`~mapcli.validation.ASSESS_THRESHOLD`);
+the feature kinds with the same classifier; and the baselines of
+:mod:`mapcli.baselines` (``envelope``, ``dtw_1nn``, ``majority``, ``trivial``).
+Every row is scored by :func:`mapcli.metrics.verdict_stats`, per dataset and
+pooled over a protocol's datasets (:class:`Summary`).
+
+Every run's GPs are fitted once (on the demo's live axes, as ``train`` does); all
+feature kinds come from the same fits, and the features are cached on disk per
+(log sha256, demo sha256, settings, mapcli version, feature modules) so that
+comparing kinds or protocols does not refit.
 """
 
 from __future__ import annotations
@@ -21,6 +32,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,19 +41,27 @@ from typing import Any
 import numpy as np
 
 from mapcli import __version__, validation
-from mapcli.baselines import DtwNearestNeighbour, EnvelopeCheck
-from mapcli.demos import Demo
-from mapcli.errors import LabelsError, UsageError
+from mapcli.alignment import align_run
+from mapcli.baselines import DtwNearestNeighbour, EnvelopeCheck, MajorityClass, trivial_features
+from mapcli.demos import Demo, check_sensor
+from mapcli.errors import LabelsError, UsageError, naming
 from mapcli.features import FEATURE_KINDS, similarity_features
-from mapcli.ingest import IngestSettings, ingest
+from mapcli.ingest import IngestSettings, ingest, prepare_run
 from mapcli.labels import SUCCESS, read_labels
+from mapcli.metrics import VerdictStats, verdict_stats
+from mapcli.model.axes import axis_columns, live_axes
 from mapcli.model.gp import WrenchModel
 from mapcli.model.kernel import InputScaling
-from mapcli.runs import Run
-from mapcli.validation import confusion
+from mapcli.runs import Run, load_run
+from mapcli.validation import ASSESS_THRESHOLD, Predict, nb_predict, station_feature_kind
 
 PROTOCOLS = ("states", "demos", "loo")
-BASELINES = ("envelope", "dtw_1nn")
+STATION = "mapcli"
+"""The row every claim is about: the shipped fit-demo + train + assess."""
+BASELINES = ("envelope", "dtw_1nn", "majority", "trivial")
+PASS_FAIL_ONLY = frozenset({"envelope", "dtw_1nn"})
+"""Methods that say pass/fail without a probability: no Brier score."""
+DEFAULT_FOLDS = 5
 
 # The seed's published accuracies (Table II: states / demos per dataset; Table III: loo).
 SEED_RESULTS: dict[str, dict[str, list[float]]] = {
@@ -51,6 +71,12 @@ SEED_RESULTS: dict[str, dict[str, list[float]]] = {
     "tweeter_snap_fit": {"loo": [0.9333]},
     "speaker_screwing": {"loo": [0.80]},
 }
+
+
+def method_names(kinds: Sequence[str] = FEATURE_KINDS, baselines: bool = False
+                 ) -> tuple[str, ...]:
+    """The rows, in table order: ``mapcli``, the feature kinds, then the baselines."""
+    return (STATION, *kinds, *(BASELINES if baselines else ()))
 
 
 @dataclass(frozen=True)
@@ -81,12 +107,15 @@ def load_dataset(directory: str | Path) -> Dataset:
 
 @dataclass(frozen=True)
 class FeaturizedDataset:
-    """A dataset with every reproduction's features (all kinds) and aligned wrench."""
+    """A dataset with what every method needs of each reproduction."""
 
     dataset: Dataset
-    features: dict[str, np.ndarray]  # kind -> (n_runs, 6)
+    features: dict[str, np.ndarray]  # kind -> (n_runs, n_axes), against the dataset's demo
     wrenches: np.ndarray             # (n_runs, N, 6), aligned to the dataset's demo
     labels: tuple[str, ...]
+    durations: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (n_runs,) s, as logged
+    peaks: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))  # (n_runs, n_axes)
+    axes: tuple[str, ...] = ()       # the demo's live (modelled) axes
 
 
 _NOT_IN_FEATURES = ("cli.py", "__main__.py", "tables.py", "pictures.py", "metrics.py", "sim")
@@ -125,15 +154,23 @@ def _file_sha(path: Path) -> str:
 def featurize(dataset: Dataset, *, settings: IngestSettings = IngestSettings(),
               jobs: int | None = None, cache: Path | None = None,
               progress: Callable[[], None] | None = None) -> FeaturizedDataset:
-    """Fit the demo and every reproduction once; compute all feature kinds."""
-    demo_run = ingest(dataset.demo_path, settings)
+    """Fit the demo (its live axes, as ``fit-demo``) and every reproduction once (on the
+    demo's axes, as ``train``); compute all feature kinds and the trivial baseline's inputs.
+
+    Raises:
+        SensorFaultError: a run's axis is dead where the demo's is live (as ``train``).
+    """
+    path = dataset.demo_path
+    demo_run = load_run(path) if path.suffix == ".npz" else ingest(path, settings)
     scaling = InputScaling.from_demo(demo_run.t, demo_run.position)
-    demo_model = WrenchModel.fit(demo_run.t, demo_run.position, demo_run.orientation,
-                                 demo_run.wrench, scaling, jobs=jobs)
+    with naming(path):
+        demo_model = WrenchModel.fit(demo_run.t, demo_run.position, demo_run.orientation,
+                                     demo_run.wrench, scaling, jobs=jobs,
+                                     axes=live_axes(demo_run.wrench))
     demo = Demo("default", demo_run, demo_model, settings, "")
     demo_sha = _file_sha(dataset.demo_path)
-    rows: dict[str, list[np.ndarray]] = {kind: [] for kind in FEATURE_KINDS}
-    wrenches = []
+    rows: dict[str, list[np.ndarray]] = {kind: [] for kind in (*FEATURE_KINDS, "wrench",
+                                                               "duration", "peak")}
     for log in dataset.logs:
         entry = None
         cache_file = None
@@ -143,27 +180,51 @@ def featurize(dataset: Dataset, *, settings: IngestSettings = IngestSettings(),
                 with np.load(cache_file) as data:
                     entry = {name: data[name] for name in data.files}
         if entry is None:
-            run = ingest(log, settings, align_to=demo.run)
-            entry = _features_of(demo, run, jobs)
+            with naming(log):
+                entry = _features_of(demo, *_raw_and_aligned(log, demo), jobs)
             if cache_file is not None:
                 cache_file.parent.mkdir(parents=True, exist_ok=True)
                 tmp = cache_file.with_suffix(".tmp.npz")
                 np.savez(tmp, allow_pickle=False, **entry)
                 tmp.replace(cache_file)
-        for kind in FEATURE_KINDS:
-            rows[kind].append(entry[kind])
-        wrenches.append(entry["wrench"])
+        for name, values in rows.items():
+            values.append(entry[name])
         if progress is not None:
             progress()
-    return FeaturizedDataset(dataset, {k: np.vstack(v) for k, v in rows.items()},
-                             np.stack(wrenches), dataset.labels)
+    columns = list(axis_columns(demo.axes))
+    return FeaturizedDataset(dataset, {k: np.vstack(rows[k]) for k in FEATURE_KINDS},
+                             np.stack(rows["wrench"]), dataset.labels,
+                             durations=np.array([float(d) for d in rows["duration"]]),
+                             peaks=np.vstack(rows["peak"])[:, columns], axes=demo.axes)
 
 
-def _features_of(demo: Demo, run: Run, jobs: int | None) -> dict[str, np.ndarray]:
+def _raw_and_aligned(log: Path, demo: Demo) -> tuple[Run, Run]:
+    """The run as logged (resampled, not aligned) and aligned to the demo, as ``train``
+    reads it (:func:`mapcli.ingest.prepare_run`)."""
+    if log.suffix == ".npz":
+        return load_run(log), prepare_run(log, demo)
+    raw = ingest(log, demo.settings)
+    return raw, align_run(raw, demo.run)
+
+
+def _duration(raw: Run) -> float:
+    """Seconds the run lasted as logged (for a stored aligned run: its own duration)."""
+    if raw.meta.alignment is not None:
+        return raw.meta.alignment.own_duration_s
+    return float(raw.t[-1] - raw.t[0]) + float(raw.t[1] - raw.t[0])
+
+
+def _features_of(demo: Demo, raw: Run, run: Run, jobs: int | None) -> dict[str, np.ndarray]:
+    """The cache entry of one run: every feature kind (n_axes,) as
+    :func:`mapcli.demos.run_features` computes them, the aligned wrench (N, 6), the
+    logged duration () and peak |wrench| (6,) of the unaligned run."""
+    check_sensor(demo, run)
     model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench,
-                            demo.model.scaling, jobs=jobs)
+                            demo.model.scaling, jobs=jobs, axes=demo.axes)
     out = {kind: similarity_features(demo.model, model, kind) for kind in FEATURE_KINDS}
     out["wrench"] = run.wrench
+    out["duration"] = np.array(_duration(raw))
+    out["peak"] = np.max(np.abs(raw.wrench), axis=0)
     return out
 
 
@@ -172,20 +233,45 @@ def _features_of(demo: Demo, run: Run, jobs: int | None) -> dict[str, np.ndarray
 
 @dataclass(frozen=True)
 class Score:
-    """Accuracy of one method on one split."""
+    """One method on one split: the held-out verdicts of the runs a protocol assessed."""
 
     task: str
     protocol: str
     dataset: str          # the dataset assessed (states/loo) or trained on (demos)
-    method: str           # a feature kind or a baseline name
-    accuracy: float
-    confusion: np.ndarray  # (2, 2) rows actual success/failure, cols predicted
-    n: int
+    method: str           # mapcli, a feature kind or a baseline name
+    stats: VerdictStats
+    labels: tuple[str, ...] = ()                                   # (n,) of the assessed runs
+    p_success: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (n,) held out
+
+    @property
+    def accuracy(self) -> float:
+        return self.stats.accuracy
+
+    @property
+    def n(self) -> int:
+        return self.stats.n
 
     def to_json(self) -> dict[str, Any]:
-        return {"task": self.task, "protocol": self.protocol, "dataset": self.dataset,
-                "method": self.method, "accuracy": self.accuracy,
-                "confusion": self.confusion.tolist(), "n": self.n}
+        return {"record": "score", "task": self.task, "protocol": self.protocol,
+                "dataset": self.dataset, "method": self.method, **self.stats.to_json()}
+
+
+@dataclass(frozen=True)
+class Summary:
+    """One method over a protocol's datasets: the mean of their accuracies (what the
+    seed's tables compare with) and the pooled verdicts (their confusions summed, the
+    Brier score over every held-out prediction)."""
+
+    protocol: str
+    method: str
+    n_datasets: int
+    mean_accuracy: float
+    pooled: VerdictStats
+
+    def to_json(self) -> dict[str, Any]:
+        return {"record": "summary", "protocol": self.protocol, "method": self.method,
+                "n_datasets": self.n_datasets, "mean_accuracy": self.mean_accuracy,
+                "pooled": self.pooled.to_json()}
 
 
 def _baseline_predict(method: str, train_w: np.ndarray, train_y: Sequence[str],
@@ -197,67 +283,147 @@ def _baseline_predict(method: str, train_w: np.ndarray, train_y: Sequence[str],
     return DtwNearestNeighbour.fit(train_w, train_y).predict(test_w).astype(float)
 
 
-def cross_validate(data: FeaturizedDataset, method: str, folds: int | None = None) -> np.ndarray:
-    """Held-out p(success) (or pass 1/0 for baselines) of each run. (n,)"""
+def _majority_predict(train_x: np.ndarray, train_y: Sequence[str],
+                      test_x: np.ndarray) -> np.ndarray:
+    return MajorityClass.fit(train_y).predict(len(test_x))
+
+
+def _inputs(data: FeaturizedDataset, method: str) -> np.ndarray:
+    """What ``method`` is trained on and applied to, one row per run. (n, ...)"""
+    if method == STATION:
+        return data.features[station_feature_kind()]
     if method in FEATURE_KINDS:
-        return validation.cross_validate(data.features[method], data.labels, folds)
-    return validation.cross_validate(data.wrenches, data.labels, folds,
-                                     functools.partial(_baseline_predict, method))
+        return data.features[method]
+    if method == "trivial":
+        return trivial_features(data.durations, data.peaks)
+    if method in ("envelope", "dtw_1nn", "majority"):
+        return data.wrenches
+    raise UsageError(f"unknown method {method!r}",
+                     hint=f"use {', '.join(method_names(FEATURE_KINDS, True))}")
+
+
+def _predictor(method: str) -> Predict:
+    if method in PASS_FAIL_ONLY:
+        return functools.partial(_baseline_predict, method)
+    if method == "majority":
+        return _majority_predict
+    return nb_predict  # mapcli, the feature kinds and trivial: the station's classifier
+
+
+def held_out(data: FeaturizedDataset, method: str, protocol: str,
+             folds: int = DEFAULT_FOLDS) -> np.ndarray:
+    """Held-out p(success) (or pass 1/0) of each run of one dataset. (n,)
+
+    ``protocol``: ``states`` (stratified ``folds``-fold) or ``loo`` (leave-one-out).
+    """
+    x, predict = _inputs(data, method), _predictor(method)
+    if protocol == "loo":
+        return validation.cross_validate(x, data.labels, None, predict)
+    return validation.cross_validate(x, data.labels, folds, predict, stratified=True)
 
 
 def _score(task: str, protocol: str, dataset: str, method: str, labels: Sequence[str],
            p: np.ndarray) -> Score:
-    actual = np.array([label == SUCCESS for label in labels])
-    return Score(task, protocol, dataset, method, float(np.mean((p >= 0.5) == actual)),
-                 confusion(labels, p), len(labels))
+    stats = verdict_stats(labels, p, threshold=ASSESS_THRESHOLD,
+                          probabilistic=method not in PASS_FAIL_ONLY)
+    return Score(task, protocol, dataset, method, stats, tuple(labels), np.asarray(p))
 
 
 def evaluate(data: Sequence[FeaturizedDataset], *, protocols: Sequence[str] = PROTOCOLS,
-             methods: Sequence[str] = FEATURE_KINDS, folds: int | None = None) -> list[Score]:
-    """Run the protocols over featurized datasets; ``methods``: feature kinds and/or baselines."""
+             methods: Sequence[str] = method_names(), folds: int = DEFAULT_FOLDS
+             ) -> list[Score]:
+    """Run the protocols over featurized datasets; ``methods``: see :func:`method_names`."""
     scores: list[Score] = []
     by_task: dict[str, list[FeaturizedDataset]] = {}
     for d in data:
         by_task.setdefault(d.dataset.task, []).append(d)
     for task, group in by_task.items():
         for d in group:
+            others = [o for o in group if o is not d]
             for method in methods:
-                loo_p = None
-                if "loo" in protocols or ("states" in protocols and folds is None):
-                    loo_p = cross_validate(d, method, None)
-                if "states" in protocols:
-                    p = loo_p if folds is None else cross_validate(d, method, folds)
-                    assert p is not None
-                    scores.append(_score(task, "states", d.dataset.name, method, d.labels, p))
-                if "loo" in protocols:
-                    assert loo_p is not None
-                    scores.append(_score(task, "loo", d.dataset.name, method, d.labels, loo_p))
-                if "demos" in protocols and len(group) > 1:
-                    others = [o for o in group if o is not d]
+                for protocol in ("states", "loo"):
+                    if protocol in protocols:
+                        scores.append(_score(task, protocol, d.dataset.name, method, d.labels,
+                                             held_out(d, method, protocol, folds)))
+                if "demos" in protocols and others:
                     labels = [label for o in others for label in o.labels]
-                    if method in FEATURE_KINDS:
-                        p = validation.nb_predict(d.features[method], d.labels,
-                                        np.vstack([o.features[method] for o in others]))
-                    else:
-                        p = _baseline_predict(method, d.wrenches, d.labels,
-                                              np.concatenate([o.wrenches for o in others]))
+                    p = _predictor(method)(_inputs(d, method), d.labels,
+                                           np.concatenate([_inputs(o, method) for o in others]))
                     scores.append(_score(task, "demos", d.dataset.name, method, labels, p))
     return scores
 
 
+def summarize(scores: Sequence[Score]) -> list[Summary]:
+    """Per (protocol, method), in protocol then first-seen method order."""
+    out = []
+    for protocol in PROTOCOLS:
+        mine = [s for s in scores if s.protocol == protocol]
+        for method in dict.fromkeys(s.method for s in mine):
+            rows = [s for s in mine if s.method == method]
+            labels = [label for s in rows for label in s.labels]
+            p = np.concatenate([s.p_success for s in rows])
+            pooled = verdict_stats(labels, p, threshold=ASSESS_THRESHOLD,
+                                   probabilistic=method not in PASS_FAIL_ONLY)
+            out.append(Summary(protocol, method, len(rows),
+                               float(np.mean([s.accuracy for s in rows])), pooled))
+    return out
+
+
+@dataclass(frozen=True)
+class Standing:
+    """Where ``mapcli`` stands against one other method in one protocol (pooled)."""
+
+    protocol: str
+    method: str
+    station: VerdictStats
+    other: VerdictStats
+
+    @property
+    def verdict(self) -> str:
+        """``within noise`` when the pooled Wilson 95 % intervals overlap, else
+        ``ahead`` / ``behind`` (of ``mapcli`` against the other method)."""
+        a, b = self.station, self.other
+        if a.accuracy_low <= b.accuracy_high and b.accuracy_low <= a.accuracy_high:
+            return "within noise"
+        return "ahead" if a.accuracy > b.accuracy else "behind"
+
+
 @dataclass(frozen=True)
 class EvaluationTables:
-    """Scores plus the seed's published numbers: what the evaluation tables show."""
+    """Scores, their summaries and the seed's published numbers: what the tables show."""
 
     scores: list[Score]
+    corpus: str = ""
+    folds: int = DEFAULT_FOLDS
     seed: dict[str, dict[str, list[float]]] = field(default_factory=lambda: SEED_RESULTS)
+    summaries: list[Summary] = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "summaries", summarize(self.scores))
+
+    @property
+    def protocols(self) -> list[str]:
+        """The protocols that ran, in :data:`PROTOCOLS` order."""
+        return [p for p in PROTOCOLS if any(s.protocol == p for s in self.scores)]
+
+    def summary(self, protocol: str, method: str) -> Summary | None:
+        found = [s for s in self.summaries if (s.protocol, s.method) == (protocol, method)]
+        return found[0] if found else None
+
+    def protocol_mean(self, protocol: str, method: str) -> float:
+        """Mean of the method's per-dataset accuracies in one protocol."""
+        summary = self.summary(protocol, method)
+        return summary.mean_accuracy if summary else math.nan
 
     def mean_accuracy(self, method: str) -> float:
-        values = [s.accuracy for s in self.scores if s.method == method]
-        return float(np.mean(values)) if values else float("nan")
+        """Mean of the method's protocol means, each protocol that ran counted once."""
+        means = [s.mean_accuracy for s in self.summaries if s.method == method]
+        return float(np.mean(means)) if means else math.nan
 
-    def best_kind(self) -> str:
-        """The feature kind with the best mean accuracy over every score; ties go to paper."""
-        means = {kind: self.mean_accuracy(kind) for kind in FEATURE_KINDS}
-        best = max(means.values())
-        return "paper" if np.isclose(means["paper"], best) else max(means, key=lambda k: means[k])
+    def standings(self, protocol: str) -> list[Standing]:
+        """``mapcli`` against every other method of one protocol."""
+        station = self.summary(protocol, STATION)
+        if station is None:
+            return []
+        return [Standing(protocol, s.method, station.pooled, s.pooled) for s in self.summaries
+                if s.protocol == protocol and s.method != STATION]

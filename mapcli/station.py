@@ -43,7 +43,7 @@ from mapcli.errors import (
     UsageError,
     naming,
 )
-from mapcli.features import DEFAULT_FEATURE_KIND, check_feature_kind
+from mapcli.features import check_feature_kind
 from mapcli.ingest import IngestSettings, ingest, prepare_run
 from mapcli.labels import FAILURE, SUCCESS, LabelledLog, check_training_set
 from mapcli.model.axes import AXES, live_axes
@@ -66,7 +66,13 @@ from mapcli.model_store import (
 )
 from mapcli.pool import can_fork, forked_map
 from mapcli.runs import Run, load_run, run_to_bytes
-from mapcli.validation import confusion, leave_one_out
+from mapcli.validation import (
+    ASSESS_THRESHOLD,
+    confusion,
+    leave_one_out,
+    station_classifier,
+    station_feature_kind,
+)
 
 # --- demos --------------------------------------------------------------------
 
@@ -177,12 +183,15 @@ def _display_path(path: Path) -> str:
 
 
 def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str = "default",
-          kind: str = DEFAULT_FEATURE_KIND, jobs: int | None = None, recover: bool = False,
+          kind: str | None = None, jobs: int | None = None, recover: bool = False,
           progress: Callable[[LabelledLog], None] | None = None) -> TrainSummary:
-    """Train the Naive Bayes classifier on labelled reproductions (seed eqs. 7-8)."""
-    from mapcli.classifier import fit_naive_bayes
+    """Train the Naive Bayes classifier on labelled reproductions (seed eqs. 7-8).
 
-    check_feature_kind(kind)
+    ``kind`` None: :func:`~mapcli.validation.station_feature_kind`'s choice; the
+    classifier is :func:`~mapcli.validation.station_classifier` (what ``evaluate``'s
+    ``mapcli`` row measures).
+    """
+    kind = station_feature_kind(kind)
     check_training_set(examples)
     started = time.perf_counter()
     directory = Path(model_dir)
@@ -209,7 +218,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
         labels = [example.label for example in examples]
         features = np.vstack(rows)
         axes = next(iter(demos.values())).axes
-        nb = fit_naive_bayes(features, labels)
+        nb = station_classifier(features, labels)
         loo = leave_one_out(features, labels)
         train_p = nb.p_success(features)
         classifier_payload = {
@@ -299,8 +308,8 @@ class Assessor:
     classifier: NaiveBayes
     feature_kind: str
 
-    def assess(self, path: str | Path, *, threshold: float = 0.5, jobs: int | None = None,
-               recover: bool = False) -> Assessment:
+    def assess(self, path: str | Path, *, threshold: float = ASSESS_THRESHOLD,
+               jobs: int | None = None, recover: bool = False) -> Assessment:
         started = time.perf_counter()
         with naming(path):
             run = prepare_run(path, self.demo, recover=recover)

@@ -150,7 +150,25 @@ def model_info(console: Any, snapshot: Any, this_version: str = "") -> None:
                   f"{', '.join(sorted(trained_against)) or '-'}")
 
 
+# --- evaluate -------------------------------------------------------------------
+
+_PROTOCOL_TITLES = {
+    "states": "Generalization to start & target states (seed Table II, row 1): stratified "
+              "{folds}-fold within each dataset",
+    "demos": "Generalization to demonstrations (seed Table II, row 2): trained on the "
+             "dataset named, assessed on the task's other datasets",
+    "loo": "Leave-one-out over one dataset (seed Table III)",
+}
+_SUMMARY_COLUMNS = ("method", "datasets", "mean accuracy", "pooled accuracy [95% CI]",
+                    "balanced", "escape", "false reject", "Brier")
+
+
+def _pct(value: float) -> str:
+    return "-" if value != value else f"{value:.1%}"  # nan != nan
+
+
 def _eval_rows(report: Any, protocol: str, methods: list[str]) -> list[list[str]]:
+    """Per dataset: task, dataset, the seed's number, one accuracy per method."""
     rows = []
     keys = sorted({(s.task, s.dataset) for s in report.scores if s.protocol == protocol})
     for task, dataset in keys:
@@ -161,103 +179,126 @@ def _eval_rows(report: Any, protocol: str, methods: list[str]) -> list[list[str]
         for method in methods:
             found = [s for s in report.scores if (s.task, s.dataset, s.protocol, s.method)
                      == (task, dataset, protocol, method)]
-            cells.append(f"{found[0].accuracy:.1%}" if found else "-")
+            cells.append(_pct(found[0].accuracy) if found else "-")
         rows.append([task, dataset, seed_text, *cells])
     return rows
 
 
-def evaluation_table(console: Any, report: Any, methods: list[str]) -> None:
-    for protocol in ("states", "demos", "loo"):
-        rows = _eval_rows(report, protocol, methods)
-        if not rows:
+def _summary_rows(report: Any, protocol: str, methods: list[str]) -> list[list[str]]:
+    rows = []
+    for method in methods:
+        summary = report.summary(protocol, method)
+        if summary is None:
             continue
-        table = _table("task", "dataset", "seed", *methods, title=f"protocol: {protocol}")
-        for row in rows:
+        p = summary.pooled
+        rows.append([method, str(summary.n_datasets), _pct(summary.mean_accuracy),
+                     f"{_pct(p.accuracy)} [{_pct(p.accuracy_low)}, {_pct(p.accuracy_high)}] "
+                     f"of {p.n}", _pct(p.balanced_accuracy),
+                     f"{_pct(p.escape_rate)} ({p.escapes}/{p.n_failure})",
+                     f"{_pct(p.false_reject_rate)} ({p.false_rejects}/{p.n_success})",
+                     "-" if p.brier != p.brier else f"{p.brier:.3f}"])
+    return rows
+
+
+def _eval_table(*columns: str, title: str, left: int) -> Any:
+    """A table whose first ``left`` columns are text and the rest numbers."""
+    from rich.table import Table
+
+    table = Table(title=title, title_justify="left", show_edge=False, pad_edge=False)
+    for i, column in enumerate(columns):
+        table.add_column(column, justify="left" if i < left else "right",
+                         overflow="fold" if i < left else "ellipsis", no_wrap=i >= left)
+    return table
+
+
+def evaluation_table(console: Any, report: Any, methods: list[str]) -> None:
+    if report.corpus:
+        console.print(f"[bold]{report.corpus}[/bold]", markup=True, highlight=False)
+    for protocol in report.protocols:
+        table = _eval_table("task", "dataset", "seed", *methods, left=2,
+                            title=f"protocol {protocol}: accuracy per dataset")
+        for row in _eval_rows(report, protocol, methods):
             table.add_row(*row)
         console.print(table)
-    console.print("mean accuracy: " + ", ".join(
-        f"{m} {report.mean_accuracy(m):.1%}" for m in methods))
+        summary = _eval_table(*_SUMMARY_COLUMNS, left=1,
+                              title=f"protocol {protocol}: summary (pooled over datasets)")
+        for row in _summary_rows(report, protocol, methods):
+            summary.add_row(*row)
+        console.print(summary)
+    console.print("mean accuracy, each protocol counted once: " + ", ".join(
+        f"{m} {_pct(report.mean_accuracy(m))}" for m in methods), markup=False)
+
+
+def _standing_text(report: Any, protocol: str) -> str:
+    """``mapcli`` against each other method, from the pooled numbers: ahead, behind, or
+    within noise (pooled Wilson 95 % intervals overlap)."""
+    station = report.summary(protocol, "mapcli")
+    if station is None:
+        return ""
+    groups: dict[str, list[str]] = {"behind": [], "within noise": [], "ahead": []}
+    for standing in report.standings(protocol):
+        o = standing.other
+        groups[standing.verdict].append(
+            f"`{standing.method}` {_pct(o.accuracy)} [{_pct(o.accuracy_low)}, "
+            f"{_pct(o.accuracy_high)}]")
+    s = station.pooled
+    parts = [f"{label} {', '.join(names)}" for label, names in
+             (("behind", groups["behind"]), ("within noise of", groups["within noise"]),
+              ("ahead of", groups["ahead"])) if names]
+    return (f"- **{protocol}**: `mapcli` pooled {_pct(s.accuracy)} [{_pct(s.accuracy_low)}, "
+            f"{_pct(s.accuracy_high)}] over {s.n} held-out verdicts (escape rate "
+            f"{_pct(s.escape_rate)}, Brier {s.brier:.3f}) is " + "; ".join(parts) + ".")
 
 
 def evaluation_markdown(report: Any, methods: list[str], command: str) -> str:
-    titles = {"states": "Generalization to start & target states (seed Table II, row 1)",
-              "demos": "Generalization to demonstrations (seed Table II, row 2): trained on "
-                       "the dataset named, assessed on the task's other datasets",
-              "loo": "Leave-one-out over one dataset (seed Table III)"}
-    out = [
-        "# Evaluation",
-        "",
-        "**The sample logs are synthetic.** They come from mapcli's seeded generator "
-        "(`mapcli simulate sample_logs --seed 0`, see [sample_logs.md](sample_logs.md)), "
-        "which follows the seed paper's five setups and failure modes but is not the "
-        "seed's data: the numbers below say how mapcli behaves on these simulations, "
-        "not how it will do on a real station. The seed's columns are the paper's "
-        "published accuracies on its own KUKA iiwa recordings.",
-        "",
-        "Methods: `paper`, `bhattacharyya` and `predictive` are mapcli's three feature "
-        "kinds with the seed's Gaussian Naive Bayes (see [method.md](method.md)); "
-        "`envelope` (a per-step min/max band of the successful training runs' wrench "
-        "with a margin fitted on training data) and `dtw_1nn` (DTW nearest neighbour on "
-        "the wrench) are what a QA engineer would try first (`mapcli/baselines.py`). "
-        "All methods see the same DTW-aligned runs and the same splits.",
-        "",
-        f"Default feature kind, chosen by this table (best mean accuracy over every "
-        f"protocol and dataset, ties to `paper`): **`{report.best_kind()}`**.",
-        "",
-        "Regenerate this page: `mapcli evaluate sample_logs/*/dataset* --baselines "
-        "--markdown > docs/evaluation.md` (about 2 minutes on 2 cores; add "
-        "`--cache DIR` to reuse GP fits between runs).",
-        "",
-    ]
-    for protocol in ("states", "demos", "loo"):
-        rows = _eval_rows(report, protocol, methods)
-        if not rows:
-            continue
-        out.append(f"### {titles[protocol]}\n")
+    """One section of docs/evaluation.md: headed by the corpus, every table, and where
+    ``mapcli`` stands, computed from the numbers."""
+    out = [f"## {report.corpus or 'Evaluation'}", ""]
+    for protocol in report.protocols:
+        out.append(f"### {_PROTOCOL_TITLES[protocol].format(folds=report.folds)}\n")
         out.append("| task | dataset | seed | " + " | ".join(methods) + " |")
         out.append("|---" * (3 + len(methods)) + "|")
-        out.extend("| " + " | ".join(row) + " |" for row in rows)
-        means = [f"{_mean(report, protocol, m):.1%}" for m in methods]
+        out.extend("| " + " | ".join(row) + " |" for row in _eval_rows(report, protocol, methods))
+        means = [_pct(report.protocol_mean(protocol, m)) for m in methods]
         out.append("| **mean** | | | " + " | ".join(means) + " |\n")
-    out.append("### Leave-one-out confusion matrices (rows actual success/failure, "
-               "columns predicted success/failure)\n")
-    out.append("| task | dataset | " + " | ".join(methods) + " |")
-    out.append("|---" * (2 + len(methods)) + "|")
-    keys = sorted({(s.task, s.dataset) for s in report.scores if s.protocol == "loo"})
-    for task, dataset in keys:
-        cells = []
-        for method in methods:
-            found = [s for s in report.scores if (s.task, s.dataset, s.protocol, s.method)
-                     == (task, dataset, "loo", method)]
-            c = found[0].confusion if found else None
-            cells.append(f"[{c[0, 0]} {c[0, 1]}; {c[1, 0]} {c[1, 1]}]" if c is not None else "-")
-        out.append(f"| {task} | {dataset} | " + " | ".join(cells) + " |")
+        out.append("| " + " | ".join(_SUMMARY_COLUMNS) + " |")
+        out.append("|---" * len(_SUMMARY_COLUMNS) + "|")
+        out.extend("| " + " | ".join(row) + " |"
+                   for row in _summary_rows(report, protocol, methods))
+        out.append("")
+    if "loo" in report.protocols:
+        out.append("### Leave-one-out confusion matrices (rows actual success/failure, "
+                   "columns predicted pass/fail)\n")
+        out.append("| task | dataset | " + " | ".join(methods) + " |")
+        out.append("|---" * (2 + len(methods)) + "|")
+        keys = sorted({(s.task, s.dataset) for s in report.scores if s.protocol == "loo"})
+        for task, dataset in keys:
+            cells = []
+            for method in methods:
+                found = [s for s in report.scores if (s.task, s.dataset, s.protocol, s.method)
+                         == (task, dataset, "loo", method)]
+                c = found[0].stats.confusion if found else None
+                cells.append(f"[{c[0, 0]} {c[0, 1]}; {c[1, 0]} {c[1, 1]}]" if c is not None
+                             else "-")
+            out.append(f"| {task} | {dataset} | " + " | ".join(cells) + " |")
+        out.append("")
+    out.append("### Where mapcli stands (computed from the pooled numbers above)\n")
+    out.extend(line for line in (_standing_text(report, p) for p in report.protocols) if line)
     out.append("")
-    out.append("### Where mapcli stands (computed from the tables above)\n")
-    best = report.best_kind()
-    for protocol in ("states", "demos", "loo"):
-        if not _eval_rows(report, protocol, methods):
-            continue
-        seed_values = [v for task in report.seed.values() for v in task.get(protocol, [])]
-        parts = [f"`{m}` {_mean(report, protocol, m):.1%}" for m in methods]
-        seed_mean = sum(seed_values) / len(seed_values) if seed_values else 0.0
-        seed_text = (f"; the seed's published mean over the datasets it reports {seed_mean:.1%} "
-                     "(its own data)" if seed_values else "")
-        ahead = [m for m in methods if m != best and _mean(report, protocol, m)
-                 > _mean(report, protocol, best)]
-        verdict = (f"`{best}` is behind {', '.join(f'`{m}`' for m in ahead)}" if ahead
-                   else f"`{best}` is ahead of every other method")
-        out.append(f"- {protocol}: {', '.join(parts)}{seed_text}. {verdict}.")
+    out.append("A difference counts as a win only when the two pooled Wilson 95 % intervals "
+               "do not overlap; otherwise it is within noise. The pooled intervals treat "
+               "every held-out verdict as independent, which flatters `demos` (each run is "
+               "assessed once per other dataset of its task) and treats runs of one "
+               "dataset as exchangeable.")
+    if "majority" in methods and "loo" in report.protocols:
+        out.append("Under leave-one-out, holding out a run of a balanced dataset makes the "
+                   "other class the training majority, so `majority` is wrong on every "
+                   "such run: there, compare with the commoner label's share (50 %).")
     out.append("")
-    out.append("Mean accuracy over every protocol and dataset: " + ", ".join(
-        f"{m} {report.mean_accuracy(m):.1%}" for m in methods) + ".")
+    out.append("Mean accuracy, each protocol that ran counted once: " + ", ".join(
+        f"`{m}` {_pct(report.mean_accuracy(m))}" for m in methods) + ".")
     out.append(f"\nThis run: `{command}`")
     return "\n".join(out) + "\n"
-
-
-def _mean(report: Any, protocol: str, method: str) -> float:
-    values = [s.accuracy for s in report.scores if s.protocol == protocol and s.method == method]
-    return sum(values) / len(values) if values else float("nan")
 
 
 def log_info(console: Any, summary: Any) -> None:
