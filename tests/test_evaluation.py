@@ -1,0 +1,276 @@
+"""`mapcli evaluate`: the protocols, the `mapcli` row against the real station, the
+baselines, the statistics per row and pooled, and what the command prints."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers.cli import run_mapcli
+from helpers.toy import write_dataset
+
+from mapcli.baselines import MajorityClass, trivial_features
+from mapcli.evaluation import (
+    BASELINES,
+    STATION,
+    EvaluationTables,
+    Score,
+    Standing,
+    evaluate,
+    featurize,
+    held_out,
+    load_dataset,
+    method_names,
+)
+from mapcli.features import FEATURE_KINDS
+from mapcli.ingest import IngestSettings, ingest
+from mapcli.labels import FAILURE, SUCCESS, LabelledLog, read_labels
+from mapcli.metrics import verdict_stats
+from mapcli.station import fit_demo, load_assessor, train
+from mapcli.validation import station_feature_kind, stratified_folds
+
+SETTINGS = IngestSettings(samples=40)  # small runs: the fits take a moment, not minutes
+
+
+@pytest.fixture(scope="module")
+def task_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One task, two datasets (different seeds), 4 successes + 4 failures each."""
+    root = tmp_path_factory.mktemp("eval") / "toy_snap_fit"
+    write_dataset(root / "dataset1", seed=3)
+    write_dataset(root / "dataset2", seed=4)
+    return root
+
+
+@pytest.fixture(scope="module")
+def featurized(task_dir: Path, tmp_path_factory: pytest.TempPathFactory):
+    cache = tmp_path_factory.mktemp("cache")
+    return [featurize(load_dataset(task_dir / name), settings=SETTINGS, jobs=1, cache=cache)
+            for name in ("dataset1", "dataset2")]
+
+
+# --- folds ----------------------------------------------------------------------------
+
+
+def test_stratified_folds_partition_the_runs_with_both_classes_in_every_fold():
+    labels = [SUCCESS] * 7 + [FAILURE] * 6 + [SUCCESS] * 3  # successes not all first
+    found = stratified_folds(labels, 5)
+    assert len(found) == 5
+    assert sorted(np.concatenate(found).tolist()) == list(range(len(labels)))
+    for fold in found:
+        assert {labels[i] for i in fold} == {SUCCESS, FAILURE}
+        assert fold.tolist() == sorted(fold.tolist())
+    assert max(map(len, found)) - min(map(len, found)) <= 1
+    assert [f.tolist() for f in stratified_folds(labels, 5)] == [f.tolist() for f in found]
+    # round-robin in file order: the first five successes open the five folds
+    assert [f[0] for f in found] == [0, 1, 2, 3, 4]
+
+
+def test_stratified_folds_at_least_n_is_leave_one_out():
+    labels = [SUCCESS, FAILURE, SUCCESS]
+    assert [f.tolist() for f in stratified_folds(labels, 3)] == [[0], [1], [2]]
+    assert [f.tolist() for f in stratified_folds(labels, 2)] == [[0, 1], [2]]
+
+
+# --- the mapcli row is the station -----------------------------------------------------
+
+
+@pytest.mark.parametrize("held", [1, 6])  # a success and a failure of dataset1
+def test_mapcli_loo_row_is_fit_demo_train_and_assess(held, task_dir, featurized, tmp_path):
+    """The `mapcli` row's leave-one-out p(success) of a run is what the station says of it
+    after fit-demo + train (shipped defaults) on the dataset's other runs."""
+    dataset = task_dir / "dataset1"
+    rows = read_labels(dataset / "labels.csv")
+    model = tmp_path / "model"
+    fit_demo(model, dataset / "demo.mcap", settings=SETTINGS, jobs=1)
+    summary = train(model, [r for i, r in enumerate(rows) if i != held], jobs=1)
+    assert summary.feature_kind == station_feature_kind()
+    station = load_assessor(model).assess(rows[held].path, jobs=1)
+
+    p = held_out(featurized[0], STATION, "loo")
+    assert p[held] == pytest.approx(station.p_success, rel=1e-9, abs=1e-300)
+    assert ("pass" if p[held] >= 0.5 else "fail") == station.verdict
+    assert np.allclose(featurized[0].features[station_feature_kind()][held],
+                       station.features, rtol=1e-9)
+    score = next(s for s in evaluate(featurized[:1], protocols=("loo",), methods=(STATION,)))
+    assert score.p_success[held] == p[held]
+    assert score.labels[held] == rows[held].label
+
+
+def test_train_uses_the_station_kind_when_not_told(task_dir, tmp_path):
+    dataset = task_dir / "dataset2"
+    model = tmp_path / "model"
+    fit_demo(model, dataset / "demo.mcap", settings=SETTINGS, jobs=1)
+    examples = [LabelledLog(r.path, r.label) for r in read_labels(dataset / "labels.csv")]
+    assert train(model, examples, jobs=1).feature_kind == station_feature_kind()
+
+
+# --- protocols and baselines -------------------------------------------------------------
+
+
+def test_states_and_loo_are_different_computations(featurized):
+    data = featurized[0]
+    states = held_out(data, "paper", "states", folds=2)
+    loo = held_out(data, "paper", "loo")
+    # 2-fold trains on 4 runs, leave-one-out on 7: the same p would mean one computation.
+    assert not np.allclose(states, loo)
+    scores = evaluate(featurized, protocols=("states", "loo"), methods=("paper",), folds=2)
+    assert [(s.dataset, s.protocol) for s in scores] == [
+        ("dataset1", "states"), ("dataset1", "loo"), ("dataset2", "states"), ("dataset2", "loo")]
+    assert np.array_equal(scores[0].p_success, states)
+
+
+def test_majority_predicts_the_training_success_fraction(featurized):
+    assert MajorityClass.fit([SUCCESS, SUCCESS, FAILURE]).predict(2).tolist() == [2 / 3] * 2
+    data = featurized[0]
+    labels = np.array([label == SUCCESS for label in data.labels])
+    p = held_out(data, "majority", "loo")
+    expected = [(labels.sum() - labels[i]) / (len(labels) - 1) for i in range(len(labels))]
+    assert p.tolist() == pytest.approx(expected)
+    # balanced data, one left out: the other class is the training majority, every time
+    assert verdict_stats(data.labels, p).accuracy == 0.0
+    demos = evaluate(featurized, protocols=("demos",), methods=("majority",))
+    assert all(np.all(s.p_success == 0.5) for s in demos)  # 4 of 8: a tie passes
+    assert all(not math.isnan(s.stats.brier) for s in demos)
+
+
+def test_trivial_features_are_logged_duration_and_peak_wrench(task_dir, featurized):
+    data = featurized[0]
+    rows = read_labels(task_dir / "dataset1" / "labels.csv")
+    for i, row in enumerate(rows):
+        raw = ingest(row.path, SETTINGS)
+        assert data.durations[i] == pytest.approx(raw.t[-1] - raw.t[0] + raw.t[1] - raw.t[0])
+        assert data.peaks[i] == pytest.approx(np.abs(raw.wrench).max(axis=0))
+    assert data.durations.min() > 1.9 and data.durations.max() < 2.1  # the toy runs last 2 s
+    x = trivial_features(data.durations, data.peaks)
+    assert x.shape == (8, 1 + len(data.axes))
+    assert np.array_equal(x[:, 0], data.durations)
+
+
+def test_cached_features_are_the_fitted_ones(task_dir, featurized, tmp_path):
+    again = featurize(load_dataset(task_dir / "dataset1"), settings=SETTINGS, jobs=1,
+                      cache=tmp_path)
+    assert len(list(tmp_path.glob("*.npz"))) == 8
+    cached = featurize(load_dataset(task_dir / "dataset1"), settings=SETTINGS, jobs=1,
+                       cache=tmp_path)
+    for got in (again, cached):
+        for kind in FEATURE_KINDS:
+            assert np.allclose(got.features[kind], featurized[0].features[kind], rtol=1e-9)
+    assert np.array_equal(cached.durations, again.durations)
+    assert np.array_equal(cached.peaks, again.peaks)
+
+
+def test_baselines_are_pass_fail_or_probabilistic_as_documented(featurized):
+    scores = evaluate(featurized, protocols=("states",), methods=method_names(("paper",), True),
+                      folds=2)
+    brier = {s.method: s.stats.brier for s in scores if s.dataset == "dataset1"}
+    assert set(brier) == {STATION, "paper", *BASELINES}
+    assert math.isnan(brier["envelope"]) and math.isnan(brier["dtw_1nn"])
+    assert all(0.0 <= brier[m] <= 1.0 for m in (STATION, "paper", "majority", "trivial"))
+
+
+# --- summaries and means -----------------------------------------------------------------
+
+
+def _score(protocol: str, dataset: str, method: str, labels: list[str], p: list[float]) -> Score:
+    return Score("t", protocol, dataset, method, verdict_stats(labels, np.array(p)),
+                 tuple(labels), np.array(p))
+
+
+def test_every_protocol_counts_once_in_the_mean_and_pooled_sums_the_confusions():
+    s, f = SUCCESS, FAILURE
+    scores = [
+        _score("states", "d1", "m", [s, s, f, f], [0.9, 0.2, 0.1, 0.1]),      # 3/4
+        _score("states", "d2", "m", [s, f, f, f, f, f], [0.9, 0.6, 0.7, 0.1, 0.2, 0.3]),  # 4/6
+        _score("demos", "d1", "m", [s, f], [0.8, 0.3]),                       # 2/2
+    ]
+    tables = EvaluationTables(scores)
+    assert tables.protocols == ["states", "demos"]
+    assert tables.protocol_mean("states", "m") == pytest.approx((0.75 + 4 / 6) / 2)
+    assert tables.mean_accuracy("m") == pytest.approx(((0.75 + 4 / 6) / 2 + 1.0) / 2)
+    pooled = tables.summary("states", "m")
+    assert pooled is not None and pooled.n_datasets == 2
+    assert pooled.pooled.n == 10 and pooled.pooled.correct == 7
+    assert np.array_equal(pooled.pooled.confusion, scores[0].stats.confusion
+                          + scores[1].stats.confusion)
+    assert pooled.pooled.brier == pytest.approx(
+        (scores[0].stats.brier * 4 + scores[1].stats.brier * 6) / 10)
+
+
+def test_a_difference_inside_the_intervals_is_within_noise():
+    s, f = SUCCESS, FAILURE
+    few = verdict_stats([s] * 8 + [f] * 7, np.array([1.0] * 8 + [0.0] * 5 + [1.0] * 2))
+    fewer = verdict_stats([s] * 8 + [f] * 7, np.array([1.0] * 8 + [0.0] * 3 + [1.0] * 4))
+    assert few.accuracy > fewer.accuracy
+    assert Standing("states", "x", few, fewer).verdict == "within noise"
+    many = verdict_stats([s] * 200, np.ones(200))
+    poor = verdict_stats([s] * 200, np.r_[np.ones(100), np.zeros(100)])
+    assert Standing("states", "x", many, poor).verdict == "ahead"
+    assert Standing("states", "x", poor, many).verdict == "behind"
+
+
+# --- the command ---------------------------------------------------------------------------
+
+
+def test_evaluate_json_carries_every_row_and_summary(task_dir, tmp_path):
+    result = run_mapcli("evaluate", task_dir / "dataset1", task_dir / "dataset2", "--baselines",
+                        "--features", "paper", "--folds", "2", "--json", "--corpus",
+                        "toy, seed 3", "--cache", tmp_path / "cache", "-j", "1")
+    assert result.returncode == 0, result.stderr
+    records = [json.loads(line) for line in result.stdout.splitlines()]
+    assert {r["corpus"] for r in records} == {"toy, seed 3"}
+    scores = [r for r in records if r["record"] == "score"]
+    summaries = [r for r in records if r["record"] == "summary"]
+    methods = [STATION, "paper", *BASELINES]
+    assert {(r["protocol"], r["method"]) for r in summaries} == {
+        (p, m) for p in ("states", "demos", "loo") for m in methods}
+    assert len(scores) == 3 * 2 * len(methods)
+    for r in scores:
+        low, high = r["accuracy_ci95"]
+        assert low <= r["accuracy"] <= high
+        assert set(r) >= {"balanced_accuracy", "escape_rate", "false_reject_rate", "brier"}
+        assert (r["brier"] is None) == (r["method"] in ("envelope", "dtw_1nn"))
+    for summary in summaries:
+        rows = [r for r in scores if (r["protocol"], r["method"])
+                == (summary["protocol"], summary["method"])]
+        assert summary["pooled"]["n"] == sum(r["n"] for r in rows)
+        assert summary["mean_accuracy"] == pytest.approx(np.mean([r["accuracy"] for r in rows]))
+        assert summary["n_datasets"] == len(rows) == 2
+    demos = [r for r in scores if r["protocol"] == "demos"]
+    assert {r["n"] for r in demos} == {8}  # trained on one dataset, the other's 8 assessed
+
+
+def test_evaluate_markdown_says_where_mapcli_stands_from_the_numbers(task_dir, tmp_path):
+    result = run_mapcli("evaluate", task_dir / "dataset1", "--baselines", "--features",
+                        "paper", "--protocol", "loo", "--corpus", "toy logs (synthetic)",
+                        "--markdown", "--cache", tmp_path / "cache", "-j", "1")
+    assert result.returncode == 0, result.stderr
+    text = result.stdout
+    assert text.startswith("## toy logs (synthetic)\n")
+    assert "chosen by this table" not in text
+    stands = [line for line in text.splitlines() if line.startswith("- **loo**")]
+    assert len(stands) == 1
+    for method in ("paper", *BASELINES):
+        assert f"`{method}` " in stands[0]
+    assert "pooled accuracy [95% CI]" in text
+
+
+def test_markdown_groups_each_method_by_its_computed_standing(featurized):
+    from mapcli import tables
+
+    methods = list(method_names(FEATURE_KINDS, True))
+    report = EvaluationTables(evaluate(featurized, methods=methods, folds=2), corpus="c")
+    text = tables.evaluation_markdown(report, methods, "mapcli evaluate ...")
+    for protocol in ("states", "demos", "loo"):
+        line = next(x for x in text.splitlines() if x.startswith(f"- **{protocol}**"))
+        prefixes = {"behind": "behind ", "within noise": "within noise of ",
+                    "ahead": "ahead of "}
+        parts = line.split(" is ", 1)[1].rstrip(".").split("; ")
+        segments = {verdict: part.removeprefix(prefix) for part in parts
+                    for verdict, prefix in prefixes.items() if part.startswith(prefix)}
+        assert len(segments) == len(parts)
+        for standing in report.standings(protocol):
+            segment = segments[standing.verdict]
+            assert f"`{standing.method}` " in segment, (protocol, standing.method)
