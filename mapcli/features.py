@@ -71,7 +71,8 @@ FEATURE_KINDS: tuple[str, ...] = ("paper", "bhattacharyya", "predictive")
 """Feature kinds :func:`similarity_features` computes."""
 
 DEFAULT_FEATURE_KIND = "bhattacharyya"
-"""Chosen by measurement: best mean accuracy in docs/evaluation.md."""
+"""What ``train`` uses without ``--features`` (via :func:`mapcli.validation.station_feature_kind`);
+docs/evaluation.md measures it as the ``mapcli`` row, against the baselines."""
 
 PREDICTIVE_JITTER = 1.0
 """``eps_k`` of the predictive feature, as a fraction of the demo's noise variance."""

@@ -48,7 +48,7 @@ def model(n: int = 30, seed: int = 0, *, params: tuple[float, float, float] = (1
 
 def test_kinds() -> None:
     assert FEATURE_KINDS == ("paper", "bhattacharyya", "predictive")
-    # Chosen by measurement (docs/evaluation.md); test_regression pins that it beats paper.
+    # Measured as the `mapcli` row of docs/evaluation.md; test_regression pins its floors.
     assert DEFAULT_FEATURE_KIND in FEATURE_KINDS
 
 

@@ -1,0 +1,216 @@
+"""Write docs/evaluation.md from three `mapcli evaluate --baselines` runs.
+
+    python benchmarks/evaluation_page.py sample_logs SEED1_DIR HIRO_DIR \\
+        --cache /tmp/mapcli-eval-cache --out docs/evaluation.md
+
+* ``sample_logs``: the shipped sample logs (``mapcli simulate sample_logs --seed 0``),
+  reported;
+* ``SEED1_DIR``: ``mapcli simulate SEED1_DIR --seed 1``, the tuning seed: constants and
+  defaults are chosen there and it is shown as such, not as a result;
+* ``HIRO_DIR``: the real HIRO snap-fit logs converted by ``benchmarks/hiro_to_mcap.py``
+  (HIRO_SA_DATA by Hongmin Wu et al., ODbL), reported.
+
+Each root holds ``TASK/datasetN`` folders (demo.mcap + labels.csv). Each corpus is
+evaluated once, in this process, by the same library calls as ``mapcli evaluate``
+(``featurize``, ``evaluate``, ``tables.evaluation_markdown``) with a feature cache per
+corpus under ``--cache``; the page shows the equivalent command. ``--task`` (repeatable)
+keeps only the named tasks, for a quick check of this script. Nothing of the data is
+written anywhere but the cache and the page.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from mapcli import tables
+from mapcli.evaluation import (
+    BASELINES,
+    STATION,
+    EvaluationTables,
+    evaluate,
+    featurize,
+    load_dataset,
+    method_names,
+)
+from mapcli.features import DEFAULT_FEATURE_KIND, FEATURE_KINDS
+
+
+@dataclass(frozen=True)
+class Corpus:
+    key: str
+    label: str
+    root: Path
+    reported: bool
+
+
+def _datasets(root: Path, tasks: list[str] | None) -> list[Path]:
+    found = sorted(p for p in root.glob("*/dataset*") if (p / "labels.csv").is_file())
+    return [p for p in found if not tasks or p.parent.name in tasks]
+
+
+def _command(datasets: list[Path], root: Path, label: str, cache: Path) -> str:
+    tasks = sorted({p.parent.name for p in datasets})
+    where = f"{root}/*/dataset*" if len(tasks) > 1 else f"{root}/{tasks[0]}/dataset*"
+    return (f"mapcli evaluate {where} --baselines --markdown --corpus '{label}' "
+            f"--cache {cache}")
+
+
+def _pooled(report: EvaluationTables, protocol: str, method: str) -> str:
+    summary = report.summary(protocol, method)
+    if summary is None:
+        return "-"
+    p = summary.pooled
+    return f"{p.accuracy:.1%} [{p.accuracy_low:.1%}, {p.accuracy_high:.1%}]"
+
+
+def _headline(reports: list[tuple[Corpus, EvaluationTables]]) -> list[str]:
+    methods = [STATION, *BASELINES]
+    out = ["## Headline: `mapcli` against the baselines (pooled accuracy [Wilson 95 %])", "",
+           "| corpus | protocol | " + " | ".join(f"`{m}`" for m in methods) + " |",
+           "|---" * (2 + len(methods)) + "|"]
+    for corpus, report in reports:
+        for protocol in report.protocols:
+            out.append(f"| {corpus.key} | {protocol} | "
+                       + " | ".join(_pooled(report, protocol, m) for m in methods) + " |")
+    out.append("")
+    for corpus, report in reports:
+        if not corpus.reported:
+            continue
+        for protocol in report.protocols:
+            behind = [s.method for s in report.standings(protocol)
+                      if s.method in BASELINES and s.verdict == "behind"]
+            ahead = [s.method for s in report.standings(protocol)
+                     if s.method in BASELINES and s.verdict == "ahead"]
+            tied = [s.method for s in report.standings(protocol)
+                    if s.method in BASELINES and s.verdict == "within noise"]
+            parts = [f"{word} {', '.join(f'`{m}`' for m in names)}" for word, names in
+                     (("behind", behind), ("within noise of", tied), ("ahead of", ahead))
+                     if names]
+            out.append(f"- {corpus.key}, {protocol}: `mapcli` is {'; '.join(parts)}.")
+    out.append("")
+    return out
+
+
+def _hiro_note(report: EvaluationTables) -> list[str]:
+    lines = ["The HIRO logs are real: HIRO_SA_DATA by Hongmin Wu, Juan Rojas and colleagues "
+             "(github.com/HongminWu/HIRO_SA_DATA, Open Database License 1.0), HIRO's right "
+             "arm snapping a camera part into its housing, converted to ROS 2 MCAP by "
+             "`benchmarks/hiro_to_mcap.py` (never committed). **The successes were recorded "
+             "in 2012 and the failures in 2016**, so anything that changed between the two "
+             "sessions (sensor offset, controller timeout, run length) separates the labels "
+             "without saying anything about the snap."]
+    scores = []
+    for protocol in report.protocols:
+        trivial = report.summary(protocol, "trivial")
+        station = report.summary(protocol, STATION)
+        if trivial is not None and station is not None:
+            scores.append(f"{protocol} {_pooled(report, protocol, 'trivial')} "
+                          f"(`mapcli` {_pooled(report, protocol, STATION)})")
+    if scores:
+        lines.append(f"The `trivial` baseline (run duration and peak |wrench| per axis, same "
+                     f"Naive Bayes) scores {'; '.join(scores)}: where it is as good as "
+                     "`mapcli`, these logs cannot show that `mapcli` learned the task "
+                     "rather than the recording session.")
+    return [" ".join(lines), ""]
+
+
+INTRO = """# Evaluation
+
+Generated by `benchmarks/evaluation_page.py` from three `mapcli evaluate --baselines` runs
+(the command of each is under its section). Every number is held out: no run is assessed by
+a model that saw it.
+
+Corpora:
+
+- **{sample}**: the shipped `sample_logs`, synthetic: written by mapcli's committed, seeded
+  generator (`mapcli simulate sample_logs --seed 0`, see [sample_logs.md](sample_logs.md)),
+  which follows the seed paper's five setups and failure modes but is not the seed's data.
+  They say how mapcli behaves on these simulations, not how it will do on a real station.
+  Reported.
+- **{tuning}**: `mapcli simulate DIR --seed 1`, the same generator with another seed. Every
+  constant and default is to be chosen on this corpus, never on the reported ones; it is
+  shown so that the choice can be checked, not as a result.
+- **{hiro}**: real robot logs (HIRO_SA_DATA, ODbL; see its section). Reported.
+
+Methods (rows): **`mapcli`** is exactly what `fit-demo` + `train` + `assess` do with their
+shipped defaults (today the `{default}` features, Gaussian Naive Bayes, threshold 0.5;
+`mapcli/validation.py` `station_feature_kind` / `station_classifier`): the row every claim
+is about. `paper`, `bhattacharyya` and `predictive` are the three feature kinds with the
+same classifier ([method.md](method.md)). Baselines (`mapcli/baselines.py`): `envelope` (a
+per-step min/max band of the successful training runs' wrench with a margin fitted on the
+training runs), `dtw_1nn` (DTW nearest neighbour on the wrench), `majority` (the training
+split's commoner label; p(success) = its success fraction) and `trivial` (run duration and
+peak |wrench| per axis with the same Naive Bayes: it exposes confounds). All methods see the
+same DTW-aligned runs and the same splits. The default feature kind was not chosen by these
+tables.
+
+Protocols, each counted once in every mean: `states` is stratified {folds}-fold
+cross-validation within a dataset (seed Table II, row 1); `demos` trains on one dataset and
+assesses the task's other datasets, each against its own demo (Table II, row 2); `loo` is
+leave-one-out within a dataset (Table III). The seed's column is the paper's published
+accuracy on its own KUKA iiwa recordings. Per protocol, a summary pools the datasets (their
+confusions summed): accuracy with its Wilson 95 % interval, balanced accuracy, escape rate
+(failed parts passed / failed parts), false-reject rate and the Brier score of p(success)
+(none for `envelope` and `dtw_1nn`, which give no probability).
+
+Regenerate: `python benchmarks/evaluation_page.py sample_logs SEED1_DIR HIRO_DIR --cache DIR`
+(`SEED1_DIR` from `mapcli simulate SEED1_DIR --seed 1`, `HIRO_DIR` from
+`benchmarks/hiro_to_mcap.py`); several minutes on 2 cores, seconds with a warm cache.
+
+"""
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("sample_root", type=Path)
+    parser.add_argument("tuning_root", type=Path)
+    parser.add_argument("hiro_root", type=Path)
+    parser.add_argument("--cache", type=Path, required=True, help="feature cache root")
+    parser.add_argument("--out", type=Path, default=Path("docs/evaluation.md"))
+    parser.add_argument("--task", action="append", help="keep only this task (repeatable)")
+    parser.add_argument("--folds", type=int, default=5)
+    parser.add_argument("--jobs", type=int, default=None)
+    args = parser.parse_args(argv)
+    corpora = [
+        Corpus("sample logs", "sample logs, seed 0 (synthetic, reported)", args.sample_root,
+               True),
+        Corpus("tuning seed 1", "tuning: `mapcli simulate --seed 1` (synthetic); constants "
+               "and defaults are chosen here, not reported as results", args.tuning_root, False),
+        Corpus("HIRO snap-fit", "real HIRO snap-fit logs (HIRO_SA_DATA, ODbL; reported)",
+               args.hiro_root, True),
+    ]
+    methods = list(method_names(FEATURE_KINDS, True))
+    reports: list[tuple[Corpus, EvaluationTables]] = []
+    sections: list[str] = []
+    for corpus in corpora:
+        folders = _datasets(corpus.root, args.task)
+        if not folders:
+            print(f"Error: no TASK/datasetN folders with labels.csv under {corpus.root}"
+                  + (f" for tasks {', '.join(args.task)}" if args.task else ""),
+                  file=sys.stderr)
+            return 2
+        cache = args.cache / corpus.key.replace(" ", "-")
+        print(f"{corpus.key}: {len(folders)} datasets", file=sys.stderr)
+        data = [featurize(load_dataset(f), jobs=args.jobs, cache=cache) for f in folders]
+        report = EvaluationTables(evaluate(data, methods=methods, folds=args.folds),
+                                  corpus=corpus.label, folds=args.folds)
+        reports.append((corpus, report))
+        text = tables.evaluation_markdown(
+            report, methods, _command(folders, corpus.root, corpus.label, cache))
+        if corpus.key.startswith("HIRO"):
+            head, rest = text.split("\n", 1)
+            text = head + "\n\n" + "\n".join(_hiro_note(report)) + rest
+        sections.append(text)
+    intro = INTRO.format(sample=corpora[0].key, tuning=corpora[1].key, hiro=corpora[2].key,
+                         default=DEFAULT_FEATURE_KIND, folds=args.folds)
+    page = intro + "\n".join(_headline(reports)) + "\n" + "\n".join(sections)
+    args.out.write_text(page)
+    print(f"wrote {args.out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
