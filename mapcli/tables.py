@@ -293,7 +293,8 @@ def evaluation_markdown(report: Any, methods: list[str], command: str) -> str:
     if "majority" in methods and "loo" in report.protocols:
         out.append("Under leave-one-out, holding out a run of a balanced dataset makes the "
                    "other class the training majority, so `majority` is wrong on every "
-                   "such run: there, compare with the commoner label's share (50 %).")
+                   "such run: there, compare with the commoner label's share of the "
+                   "dataset (50 % where the classes are balanced).")
     out.append("")
     out.append("Mean accuracy, each protocol that ran counted once: " + ", ".join(
         f"`{m}` {_pct(report.mean_accuracy(m))}" for m in methods) + ".")

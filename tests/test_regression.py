@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 from model_compare import FITTED, INGEST, P_ATOL, differences, model_differences, npz_payload
 
-from mapcli.evaluation import evaluate, featurize, load_dataset
+from mapcli.evaluation import PROTOCOLS, evaluate, featurize, load_dataset
 from mapcli.features import DEFAULT_FEATURE_KIND, FEATURE_KINDS
 from mapcli.labels import SUCCESS, read_labels
 from mapcli.model_store import dump_joblib, load_joblib
@@ -53,21 +53,31 @@ FLOOR_DATASETS = [
     "sample_logs/round_snap_fit/dataset1", "sample_logs/tweeter_snap_fit/dataset1",
     "sample_logs/speaker_screwing/dataset1",
 ]
-# Rows where the method, less one run, does no better than always answering the commoner
-# label: not a floor (a floor below the majority-class rate would pin a bug). Kept by hand,
-# not regenerated, so the list cannot grow unseen; the test checks it is exactly the rows
-# whose pinned floor is below their majority rate.
-# Measured (accuracy / majority rate): the seed feature on screwing dataset3 (demos 0.425 /
-# 0.5, states 0.5 / 0.5) and square snap-fit (0.45 / 0.5); every kind on the tweeter
-# snap-fit, 13 of whose 15 runs are successes (paper 0.333, predictive 0.8, and the default
-# bhattacharyya 0.867, which only ties the majority rate, so less one run it is below it).
+# The rows pinned: every method but dtw_1nn (its DTW per pair of runs would double this
+# test's time; docs/evaluation.md reports it), on every protocol.
+FLOOR_METHODS = ("mapcli", *FEATURE_KINDS, "envelope", "majority", "trivial")
+# Rows where the method, less one run, does no better than the majority baseline: not a
+# floor (a floor at or below "always answer the commoner label" would pin a bug). The
+# reference is the `majority` method's own row on the same split, or the commoner label's
+# share of the runs assessed where that is higher (under leave-one-out, holding a run out
+# of a balanced dataset makes the other class the training majority, so the `majority`
+# row scores 0 there). Kept by hand, not regenerated, so the list cannot grow unseen; the
+# test checks it is exactly the rows whose pinned floor is below that reference.
+# Measured (accuracy / reference): the seed feature on screwing dataset3 (demos 0.425,
+# states and loo 0.5 / 0.5) and square snap-fit dataset1 (states 0.35, loo 0.45 / 0.5); the
+# envelope trained on screwing dataset2, assessed on datasets 1 and 3 (0.5 / 0.5); and every
+# NB method on the tweeter snap-fit, 13 of whose 15 runs are successes: the `mapcli` row and
+# its bhattacharyya kind only tie "always pass" (0.867, states and loo), predictive 0.8,
+# trivial 0.733, paper 0.333. There `mapcli` detects no failure at all.
 KNOWN_BELOW_MAJORITY = frozenset({
+    "screwing/dataset2/demos/envelope",
     "screwing/dataset3/demos/paper",
+    "screwing/dataset3/loo/paper",
     "screwing/dataset3/states/paper",
+    "square_snap_fit/dataset1/loo/paper",
     "square_snap_fit/dataset1/states/paper",
-    "tweeter_snap_fit/dataset1/states/bhattacharyya",
-    "tweeter_snap_fit/dataset1/states/paper",
-    "tweeter_snap_fit/dataset1/states/predictive",
+    *(f"tweeter_snap_fit/dataset1/{protocol}/{method}" for protocol in ("states", "loo")
+      for method in ("mapcli", "bhattacharyya", "predictive", "paper", "trivial")),
 })
 
 
@@ -195,31 +205,36 @@ def featurized():
     return [featurize(load_dataset(REPO / d), jobs=1) for d in FLOOR_DATASETS]
 
 
-def _majority_rate(score) -> float:
+def _commoner_rate(score) -> float:
     """The accuracy of always answering the commoner label of the runs a score assessed."""
-    return float(score.confusion.sum(axis=1).max()) / score.n
+    return float(score.stats.confusion.sum(axis=1).max()) / score.n
 
 
 def test_accuracy_floors_per_task_and_protocol(featurized):
     """Each row's floor is its pinned accuracy less one run of the runs it assesses
     (1/n: a borderline run that another machine's last bits flip), and a floor must
-    not be below the majority-class rate: such a row is listed, not pinned."""
-    scores = evaluate(featurized, protocols=("states", "demos"), methods=FEATURE_KINDS)
+    not be below the majority baseline: such a row is listed, not pinned."""
+    scores = evaluate(featurized, protocols=PROTOCOLS, methods=FLOOR_METHODS)
+    majority = {(s.task, s.dataset, s.protocol): s.accuracy for s in scores
+                if s.method == "majority"}
     actual = {}
     for s in scores:
-        slack = 1 / s.n  # states: leave-one-out over the n runs; demos: the n runs of the others
+        slack = 1 / s.n  # states/loo: the dataset's n runs; demos: the n runs of the others
         actual[f"{s.task}/{s.dataset}/{s.protocol}/{s.method}"] = {
             "accuracy": round(s.accuracy, 4), "floor": round(s.accuracy - slack, 4),
-            "n": s.n, "majority": round(_majority_rate(s), 4)}
+            "n": s.n, "majority": round(majority[s.task, s.dataset, s.protocol], 4),
+            "commoner": round(_commoner_rate(s), 4)}
     pinned = _compare_or_update(GOLDEN / "accuracy_floors.json", actual)
     assert set(actual) == set(pinned)
-    assert {k: (v["n"], v["majority"]) for k, v in actual.items()} == \
-        {k: (v["n"], v["majority"]) for k, v in pinned.items()}  # labels: the same everywhere
+    labels_only = ("n", "majority", "commoner")  # functions of the labels and splits alone
+    assert {k: tuple(v[f] for f in labels_only) for k, v in actual.items()} == \
+        {k: tuple(v[f] for f in labels_only) for k, v in pinned.items()}
     for key, row in pinned.items():
         assert row["floor"] == pytest.approx(row["accuracy"] - 1 / row["n"], abs=1e-4), key
-    below_majority = {k for k, v in pinned.items() if v["floor"] < v["majority"] - 1e-9}
+    below_majority = {k for k, v in pinned.items() if not k.endswith("/majority")
+                      and v["floor"] < max(v["majority"], v["commoner"]) - 1e-9}
     assert below_majority == KNOWN_BELOW_MAJORITY, (
-        "rows whose floor is below the majority-class rate changed: "
+        "rows whose floor is below the majority baseline changed: "
         f"new {sorted(below_majority - KNOWN_BELOW_MAJORITY)}, "
         f"gone {sorted(KNOWN_BELOW_MAJORITY - below_majority)}")
     below = {key: (actual[key]["accuracy"], row["floor"]) for key, row in pinned.items()
