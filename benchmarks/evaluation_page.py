@@ -30,6 +30,7 @@ from mapcli.evaluation import (
     BASELINES,
     STATION,
     EvaluationTables,
+    Standing,
     evaluate,
     featurize,
     load_dataset,
@@ -66,6 +67,11 @@ def _pooled(report: EvaluationTables, protocol: str, method: str) -> str:
     return f"{p.accuracy:.1%} [{p.accuracy_low:.1%}, {p.accuracy_high:.1%}]"
 
 
+def _points(standing: Standing) -> float:
+    """The other method's pooled accuracy less ``mapcli``'s, in percentage points."""
+    return 100 * (standing.other.accuracy - standing.station.accuracy)
+
+
 def _headline(reports: list[tuple[Corpus, EvaluationTables]]) -> list[str]:
     methods = [STATION, *BASELINES]
     out = ["## Headline: `mapcli` against the baselines (pooled accuracy [Wilson 95 %])", "",
@@ -80,16 +86,18 @@ def _headline(reports: list[tuple[Corpus, EvaluationTables]]) -> list[str]:
         if not corpus.reported:
             continue
         for protocol in report.protocols:
-            behind = [s.method for s in report.standings(protocol)
-                      if s.method in BASELINES and s.verdict == "behind"]
-            ahead = [s.method for s in report.standings(protocol)
-                     if s.method in BASELINES and s.verdict == "ahead"]
-            tied = [s.method for s in report.standings(protocol)
-                    if s.method in BASELINES and s.verdict == "within noise"]
-            parts = [f"{word} {', '.join(f'`{m}`' for m in names)}" for word, names in
-                     (("behind", behind), ("within noise of", tied), ("ahead of", ahead))
-                     if names]
+            named = {verdict: [f"`{s.method}` ({_points(s):+.1f})"
+                               for s in report.standings(protocol)
+                               if s.method in BASELINES and s.verdict == verdict]
+                     for verdict in ("behind", "within noise", "ahead")}
+            parts = [f"{word} {', '.join(named[verdict])}" for word, verdict in
+                     (("behind", "behind"), ("within noise of", "within noise"),
+                      ("ahead of", "ahead")) if named[verdict]]
             out.append(f"- {corpus.key}, {protocol}: `mapcli` is {'; '.join(parts)}.")
+    out.append("")
+    out.append("In brackets: the baseline's pooled accuracy less `mapcli`'s, in points. "
+               "\"Within noise\": the two pooled Wilson 95 % intervals overlap, whatever "
+               "the sign.")
     out.append("")
     return out
 
@@ -177,8 +185,9 @@ def main(argv: list[str] | None = None) -> int:
     corpora = [
         Corpus("sample logs", "sample logs, seed 0 (synthetic, reported)", args.sample_root,
                True),
-        Corpus("tuning seed 1", "tuning: `mapcli simulate --seed 1` (synthetic); constants "
-               "and defaults are chosen here, not reported as results", args.tuning_root, False),
+        Corpus("tuning seed 1", "tuning seed 1 (mapcli simulate --seed 1, synthetic): "
+               "constants and defaults are chosen here, not reported as results",
+               args.tuning_root, False),
         Corpus("HIRO snap-fit", "real HIRO snap-fit logs (HIRO_SA_DATA, ODbL; reported)",
                args.hiro_root, True),
     ]

@@ -238,9 +238,10 @@ def _standing_text(report: Any, protocol: str) -> str:
     groups: dict[str, list[str]] = {"behind": [], "within noise": [], "ahead": []}
     for standing in report.standings(protocol):
         o = standing.other
+        points = 100 * (o.accuracy - station.pooled.accuracy)
         groups[standing.verdict].append(
             f"`{standing.method}` {_pct(o.accuracy)} [{_pct(o.accuracy_low)}, "
-            f"{_pct(o.accuracy_high)}]")
+            f"{_pct(o.accuracy_high)}] ({points:+.1f} points)")
     s = station.pooled
     parts = [f"{label} {', '.join(names)}" for label, names in
              (("behind", groups["behind"]), ("within noise of", groups["within noise"]),
@@ -285,8 +286,10 @@ def evaluation_markdown(report: Any, methods: list[str], command: str) -> str:
     out.append("### Where mapcli stands (computed from the pooled numbers above)\n")
     out.extend(line for line in (_standing_text(report, p) for p in report.protocols) if line)
     out.append("")
-    out.append("A difference counts as a win only when the two pooled Wilson 95 % intervals "
-               "do not overlap; otherwise it is within noise. The pooled intervals treat "
+    out.append("Points: the other method's pooled accuracy less `mapcli`'s. A difference "
+               "counts as a win only when the two pooled Wilson 95 % intervals do not "
+               "overlap; otherwise it is within noise, whatever its sign. The pooled "
+               "intervals treat "
                "every held-out verdict as independent, which flatters `demos` (each run is "
                "assessed once per other dataset of its task) and treats runs of one "
                "dataset as exchangeable.")
