@@ -214,10 +214,16 @@ def test_a_difference_inside_the_intervals_is_within_noise():
 # --- the command ---------------------------------------------------------------------------
 
 
-def test_evaluate_json_carries_every_row_and_summary(task_dir, tmp_path):
+@pytest.fixture(scope="module")
+def cli_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One feature cache for the command's tests, so each run is fitted once."""
+    return tmp_path_factory.mktemp("cli-cache")
+
+
+def test_evaluate_json_carries_every_row_and_summary(task_dir, cli_cache):
     result = run_mapcli("evaluate", task_dir / "dataset1", task_dir / "dataset2", "--baselines",
                         "--features", "paper", "--folds", "2", "--json", "--corpus",
-                        "toy, seed 3", "--cache", tmp_path / "cache", "-j", "1")
+                        "toy, seed 3", "--cache", cli_cache, "-j", "1")
     assert result.returncode == 0, result.stderr
     records = [json.loads(line) for line in result.stdout.splitlines()]
     assert {r["corpus"] for r in records} == {"toy, seed 3"}
@@ -242,10 +248,10 @@ def test_evaluate_json_carries_every_row_and_summary(task_dir, tmp_path):
     assert {r["n"] for r in demos} == {8}  # trained on one dataset, the other's 8 assessed
 
 
-def test_evaluate_markdown_says_where_mapcli_stands_from_the_numbers(task_dir, tmp_path):
+def test_evaluate_markdown_says_where_mapcli_stands_from_the_numbers(task_dir, cli_cache):
     result = run_mapcli("evaluate", task_dir / "dataset1", "--baselines", "--features",
                         "paper", "--protocol", "loo", "--corpus", "toy logs (synthetic)",
-                        "--markdown", "--cache", tmp_path / "cache", "-j", "1")
+                        "--markdown", "--cache", cli_cache, "-j", "1")
     assert result.returncode == 0, result.stderr
     text = result.stdout
     assert text.startswith("## toy logs (synthetic)\n")
@@ -274,3 +280,17 @@ def test_markdown_groups_each_method_by_its_computed_standing(featurized):
         for standing in report.standings(protocol):
             segment = segments[standing.verdict]
             assert f"`{standing.method}` " in segment, (protocol, standing.method)
+
+
+def test_evaluate_table_shows_rows_and_summary_per_protocol(task_dir, cli_cache):
+    result = run_mapcli("evaluate", task_dir / "dataset1", "--features", "paper", "--protocol",
+                        "loo", "--cache", cli_cache, "-j", "1", "--corpus", "toy")
+    assert result.returncode == 0, result.stderr
+    text = result.stdout
+    assert "protocol loo: accuracy per dataset" in text
+    assert "protocol loo: summary (pooled over datasets)" in text
+    assert "protocol states" not in text and "protocol demos" not in text
+    summary = text.split("summary (pooled over datasets)")[1]
+    assert [line.split()[0] for line in summary.splitlines()
+            if line.startswith(("mapcli ", "paper "))] == ["mapcli", "paper"]
+    assert "mean accuracy, each protocol counted once: mapcli " in " ".join(text.split())
