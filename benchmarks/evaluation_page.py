@@ -30,7 +30,6 @@ from mapcli.evaluation import (
     BASELINES,
     STATION,
     EvaluationTables,
-    Standing,
     evaluate,
     featurize,
     load_dataset,
@@ -67,11 +66,6 @@ def _pooled(report: EvaluationTables, protocol: str, method: str) -> str:
     return f"{p.accuracy:.1%} [{p.accuracy_low:.1%}, {p.accuracy_high:.1%}]"
 
 
-def _points(standing: Standing) -> float:
-    """The other method's pooled accuracy less ``mapcli``'s, in percentage points."""
-    return 100 * (standing.other.accuracy - standing.station.accuracy)
-
-
 def _headline(reports: list[tuple[Corpus, EvaluationTables]]) -> list[str]:
     methods = [STATION, *BASELINES]
     out = ["## Headline: `mapcli` against the baselines (pooled accuracy [Wilson 95 %])", "",
@@ -86,17 +80,17 @@ def _headline(reports: list[tuple[Corpus, EvaluationTables]]) -> list[str]:
         if not corpus.reported:
             continue
         for protocol in report.protocols:
-            named = {verdict: [f"`{s.method}` ({_points(s):+.1f})"
+            named = {verdict: [f"`{s.method}` ({s.points:+.1f}, p = {s.p_value:.2g})"
                                for s in report.standings(protocol)
                                if s.method in BASELINES and s.verdict == verdict]
-                     for verdict in ("behind", "within noise", "ahead")}
+                     for verdict in ("behind", "tie", "ahead")}
             parts = [f"{word} {', '.join(named[verdict])}" for word, verdict in
-                     (("behind", "behind"), ("within noise of", "within noise"),
+                     (("behind", "behind"), ("tied with", "tie"),
                       ("ahead of", "ahead")) if named[verdict]]
             out.append(f"- {corpus.key}, {protocol}: `mapcli` is {'; '.join(parts)}.")
     out.append("")
-    out.append("In brackets: the baseline's pooled accuracy less `mapcli`'s, in points. "
-               "\"Within noise\": the two pooled Wilson 95 % intervals overlap, whatever "
+    out.append("In brackets: `mapcli`'s pooled accuracy less the baseline's, in points, and "
+               "McNemar's exact p on the same held-out runs; \"tied\": p >= 0.05, whatever "
                "the sign.")
     out.append("")
     return out

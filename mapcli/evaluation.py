@@ -369,23 +369,61 @@ def summarize(scores: Sequence[Score]) -> list[Summary]:
     return out
 
 
+SIGNIFICANCE = 0.05
+"""A difference between two methods counts when McNemar's exact test rejects a tie at this level."""
+
+
+def mcnemar_p(only_first: int, only_second: int) -> float:
+    """Two-sided exact McNemar p-value: of the runs exactly one method got right,
+    ``only_first`` went to the first and ``only_second`` to the second; under a tie
+    each is Binomial(b + c, 1/2). 1.0 when no run tells them apart."""
+    total = only_first + only_second
+    if total == 0:
+        return 1.0
+    from scipy.stats import binomtest
+
+    return float(binomtest(only_first, total, 0.5).pvalue)
+
+
 @dataclass(frozen=True)
 class Standing:
-    """Where ``mapcli`` stands against one other method in one protocol (pooled)."""
+    """Where ``mapcli`` stands against one other method in one protocol: the pooled
+    numbers of both, and a paired comparison on the same held-out runs (both methods
+    assess the same runs of the same splits, so the right test is McNemar's, not a
+    comparison of two intervals)."""
 
     protocol: str
     method: str
     station: VerdictStats
     other: VerdictStats
+    station_only: int = 0   # runs only mapcli got right
+    other_only: int = 0     # runs only the other method got right
+
+    @property
+    def points(self) -> float:
+        """``mapcli``'s pooled accuracy less the other method's, in percentage points."""
+        return 100.0 * (self.station.accuracy - self.other.accuracy)
+
+    @property
+    def p_value(self) -> float:
+        return mcnemar_p(self.station_only, self.other_only)
 
     @property
     def verdict(self) -> str:
-        """``within noise`` when the pooled Wilson 95 % intervals overlap, else
-        ``ahead`` / ``behind`` (of ``mapcli`` against the other method)."""
-        a, b = self.station, self.other
-        if a.accuracy_low <= b.accuracy_high and b.accuracy_low <= a.accuracy_high:
-            return "within noise"
-        return "ahead" if a.accuracy > b.accuracy else "behind"
+        """``ahead`` / ``behind`` (``mapcli`` against the other method) when McNemar's
+        exact test rejects a tie at :data:`SIGNIFICANCE`, else ``tie``."""
+        if self.p_value >= SIGNIFICANCE:
+            return "tie"
+        return "ahead" if self.station_only > self.other_only else "behind"
+
+
+def _correct(scores: Sequence[Score]) -> np.ndarray:
+    """(n,) True where a held-out verdict agrees with its label, scores concatenated."""
+    if not scores:
+        return np.zeros(0, dtype=bool)
+    return np.concatenate([(s.p_success >= ASSESS_THRESHOLD)
+                           == np.array([label == SUCCESS for label in s.labels])
+                           for s in scores])
 
 
 @dataclass(frozen=True)
@@ -425,5 +463,18 @@ class EvaluationTables:
         station = self.summary(protocol, STATION)
         if station is None:
             return []
-        return [Standing(protocol, s.method, station.pooled, s.pooled) for s in self.summaries
-                if s.protocol == protocol and s.method != STATION]
+        def rows(method: str) -> list[Score]:
+            return sorted((s for s in self.scores if (s.protocol, s.method) == (protocol, method)),
+                          key=lambda s: (s.task, s.dataset))
+
+        mine = _correct(rows(STATION))
+        out = []
+        for s in self.summaries:
+            if s.protocol != protocol or s.method == STATION:
+                continue
+            theirs = _correct(rows(s.method))
+            paired = theirs.shape == mine.shape
+            out.append(Standing(protocol, s.method, station.pooled, s.pooled,
+                                int(np.sum(mine & ~theirs)) if paired else 0,
+                                int(np.sum(theirs & ~mine)) if paired else 0))
+        return out

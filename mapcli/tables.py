@@ -248,21 +248,21 @@ def evaluation_table(console: Any, report: Any, methods: list[str]) -> None:
 
 
 def _standing_text(report: Any, protocol: str) -> str:
-    """``mapcli`` against each other method, from the pooled numbers: ahead, behind, or
-    within noise (pooled Wilson 95 % intervals overlap)."""
+    """``mapcli`` against each other method, paired on the same held-out runs: ahead or
+    behind when McNemar's exact test says so, else a tie."""
     station = report.summary(protocol, "mapcli")
     if station is None:
         return ""
-    groups: dict[str, list[str]] = {"behind": [], "within noise": [], "ahead": []}
+    groups: dict[str, list[str]] = {"behind": [], "tie": [], "ahead": []}
     for standing in report.standings(protocol):
         o = standing.other
-        points = 100 * (o.accuracy - station.pooled.accuracy)
         groups[standing.verdict].append(
             f"`{standing.method}` {_pct(o.accuracy)} [{_pct(o.accuracy_low)}, "
-            f"{_pct(o.accuracy_high)}] ({points:+.1f} points)")
+            f"{_pct(o.accuracy_high)}] ({standing.points:+.1f} points, p = "
+            f"{standing.p_value:.2g})")
     s = station.pooled
     parts = [f"{label} {', '.join(names)}" for label, names in
-             (("behind", groups["behind"]), ("within noise of", groups["within noise"]),
+             (("behind", groups["behind"]), ("tied with", groups["tie"]),
               ("ahead of", groups["ahead"])) if names]
     return (f"- **{protocol}**: `mapcli` pooled {_pct(s.accuracy)} [{_pct(s.accuracy_low)}, "
             f"{_pct(s.accuracy_high)}] over {s.n} held-out verdicts (escape rate "
@@ -304,13 +304,13 @@ def evaluation_markdown(report: Any, methods: list[str], command: str) -> str:
     out.append("### Where mapcli stands (computed from the pooled numbers above)\n")
     out.extend(line for line in (_standing_text(report, p) for p in report.protocols) if line)
     out.append("")
-    out.append("Points: the other method's pooled accuracy less `mapcli`'s. A difference "
-               "counts as a win only when the two pooled Wilson 95 % intervals do not "
-               "overlap; otherwise it is within noise, whatever its sign. The pooled "
-               "intervals treat "
-               "every held-out verdict as independent, which flatters `demos` (each run is "
-               "assessed once per other dataset of its task) and treats runs of one "
-               "dataset as exchangeable.")
+    out.append("Points: `mapcli`'s pooled accuracy less the other method's. Both assess "
+               "the same held-out runs, so they are compared pairwise: p is McNemar's exact "
+               "test on the runs exactly one of the two got right, and a difference counts "
+               "as ahead or behind only when p < 0.05; otherwise it is a tie, whatever its "
+               "sign. Pooled intervals and tests treat every held-out verdict as "
+               "independent, which flatters `demos` (each run is assessed once per other "
+               "dataset of its task).")
     if "majority" in methods and "loo" in report.protocols:
         out.append("Under leave-one-out, holding out a run of a balanced dataset makes the "
                    "other class the training majority, so `majority` is wrong on every "

@@ -23,6 +23,7 @@ from mapcli.evaluation import (
     featurize,
     held_out,
     load_dataset,
+    mcnemar_p,
     method_names,
 )
 from mapcli.features import FEATURE_KINDS
@@ -199,16 +200,35 @@ def test_every_protocol_counts_once_in_the_mean_and_pooled_sums_the_confusions()
         (scores[0].stats.brier * 4 + scores[1].stats.brier * 6) / 10)
 
 
-def test_a_difference_inside_the_intervals_is_within_noise():
-    s, f = SUCCESS, FAILURE
-    few = verdict_stats([s] * 8 + [f] * 7, np.array([1.0] * 8 + [0.0] * 5 + [1.0] * 2))
-    fewer = verdict_stats([s] * 8 + [f] * 7, np.array([1.0] * 8 + [0.0] * 3 + [1.0] * 4))
-    assert few.accuracy > fewer.accuracy
-    assert Standing("states", "x", few, fewer).verdict == "within noise"
-    many = verdict_stats([s] * 200, np.ones(200))
-    poor = verdict_stats([s] * 200, np.r_[np.ones(100), np.zeros(100)])
-    assert Standing("states", "x", many, poor).verdict == "ahead"
-    assert Standing("states", "x", poor, many).verdict == "behind"
+def test_mcnemar_p_matches_the_exact_binomial_and_decides_standings():
+    from scipy.stats import binomtest
+
+    assert mcnemar_p(0, 0) == 1.0
+    assert mcnemar_p(9, 1) == pytest.approx(binomtest(9, 10, 0.5).pvalue)
+    assert mcnemar_p(9, 1) == pytest.approx(mcnemar_p(1, 9))
+    s = SUCCESS
+    stats = verdict_stats([s] * 4, np.ones(4))
+    # 4 discordant runs all one way: p = 2 / 2^4 = 0.125, still a tie whatever the sign.
+    assert Standing("states", "x", stats, stats, 4, 0).verdict == "tie"
+    assert Standing("states", "x", stats, stats, 12, 1).verdict == "ahead"
+    assert Standing("states", "x", stats, stats, 1, 12).verdict == "behind"
+
+
+def test_standings_pair_the_same_held_out_runs(featurized):
+    methods = ["mapcli", "majority", "envelope"]
+    report = EvaluationTables(evaluate(featurized, methods=methods, folds=2))
+    for protocol in report.protocols:
+        rows = {m: [x for x in report.scores if (x.protocol, x.method) == (protocol, m)]
+                for m in methods}
+        right = {m: np.concatenate([(x.p_success >= 0.5) == (np.array(x.labels) == SUCCESS)
+                                    for x in sorted(rows[m], key=lambda x: x.dataset)])
+                 for m in methods}
+        for standing in report.standings(protocol):
+            theirs = right[standing.method]
+            assert standing.station_only == int(np.sum(right["mapcli"] & ~theirs))
+            assert standing.other_only == int(np.sum(theirs & ~right["mapcli"]))
+            net = standing.station_only - standing.other_only
+            assert standing.points == pytest.approx(100 * net / len(theirs))
 
 
 # --- the command ---------------------------------------------------------------------------
@@ -271,7 +291,7 @@ def test_markdown_groups_each_method_by_its_computed_standing(featurized):
     text = tables.evaluation_markdown(report, methods, "mapcli evaluate ...")
     for protocol in ("states", "demos", "loo"):
         line = next(x for x in text.splitlines() if x.startswith(f"- **{protocol}**"))
-        prefixes = {"behind": "behind ", "within noise": "within noise of ",
+        prefixes = {"behind": "behind ", "tie": "tied with ",
                     "ahead": "ahead of "}
         parts = line.split(" is ", 1)[1].rstrip(".").split("; ")
         segments = {verdict: part.removeprefix(prefix) for part in parts
