@@ -51,6 +51,23 @@ modelled axes only.
     The posteriors are :meth:`~mapcli.model.gp.WrenchModel.predict` with
     ``return_cov=True``.
 
+``residual``
+    Where the force went, against the demo GP followed along the run's OWN
+    goal-relative inputs ``D_r`` (the envelope check done on the pose, not the
+    clock). With ``mu_k(D_r)`` the demo GP's posterior mean at the run's
+    inputs (:meth:`~mapcli.model.gp.WrenchModel.predict`)::
+
+        r_k = (1/N) sum_n (w_nk^rep - mu_k(d_n^rep))^2            mean squared residual
+        P_k = (1/N) sum_n (w_nk^demo)^2 + sigma2_k^demo            the demo's wrench power
+        f_k = 1/2 ln(r_k / P_k)                                    relative RMS residual, log
+
+    The log makes the feature close to normal per class (residual energies
+    are heavy-tailed), which Naive Bayes assumes; dividing by the demo's own
+    power (no labels) puts demos of different force levels on one scale.
+    Measured on the tuning seed (``mapcli simulate --seed 1``,
+    benchmarks/research_features.py): states (stratified 5-fold) 84.5 %, LOO
+    85.6 %, demos 55.8 %, against 78.8 / 78.9 / 65.0 % for ``bhattacharyya``.
+
 All log-determinants come from Cholesky factors (:func:`log_det`), so nothing
 over- or underflows at N = 200 and beyond, and the features are computed from
 ``ln BC`` directly rather than from ``h``.
@@ -67,7 +84,7 @@ from mapcli.errors import FitError, UnknownFeatureKind
 from mapcli.model.gp import WrenchModel
 from mapcli.model.numerics import cholesky, log_det, single_threaded_blas
 
-FEATURE_KINDS: tuple[str, ...] = ("paper", "bhattacharyya", "predictive")
+FEATURE_KINDS: tuple[str, ...] = ("paper", "bhattacharyya", "predictive", "residual")
 """Feature kinds :func:`similarity_features` computes."""
 
 DEFAULT_FEATURE_KIND = "bhattacharyya"
@@ -166,6 +183,8 @@ def similarity_features(demo: WrenchModel, run: WrenchModel, kind: str) -> np.nd
     with single_threaded_blas():
         if kind == "predictive":
             return np.array([_predictive_distance(demo, run, k) for k in range(n_axes)])
+        if kind == "residual":
+            return np.array([_log_relative_residual(demo, run, k) for k in range(n_axes)])
         log_bc = np.array([_log_affinity(demo.covariance(k), run.covariance(k))
                            for k in range(n_axes)])
     if kind == "bhattacharyya":
@@ -192,3 +211,14 @@ def _predictive_distance(demo: WrenchModel, run: WrenchModel, k: int) -> float:
     mahalanobis = float(delta @ delta)
     log_ratio = log_det(factor) - 0.5 * (log_det(cholesky(s1)[0]) + log_det(cholesky(s2)[0]))
     return max(0.125 * mahalanobis + 0.5 * log_ratio, 0.0)
+
+
+def _log_relative_residual(demo: WrenchModel, run: WrenchModel, k: int) -> float:
+    """``f_k`` of the residual kind (module notes): the run's wrench against the demo
+    GP's mean at the run's own inputs, relative to the demo's wrench power, log."""
+    mean = demo.predict(run.inputs, k)
+    residual = float(np.mean((run.wrench[:, k] - mean) ** 2))
+    power = float(np.mean(demo.wrench[:, k] ** 2)) + demo.axes[k].sigma2
+    # floor: a run on the demo's mean exactly would give ln 0; 1e-12 of the power is
+    # far below any sensor's resolution
+    return 0.5 * math.log(max(residual, 1e-12 * power) / power)

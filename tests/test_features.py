@@ -47,7 +47,7 @@ def model(n: int = 30, seed: int = 0, *, params: tuple[float, float, float] = (1
 
 
 def test_kinds() -> None:
-    assert FEATURE_KINDS == ("paper", "bhattacharyya", "predictive")
+    assert FEATURE_KINDS == ("paper", "bhattacharyya", "predictive", "residual")
     # Chosen by measurement (docs/evaluation.md); test_regression pins that it beats paper.
     assert DEFAULT_FEATURE_KIND in FEATURE_KINDS
 
@@ -172,6 +172,59 @@ def test_predictive_matches_a_direct_computation() -> None:
                                rtol=1e-7)
 
 
+# -- residual: the run's wrench against the demo GP at the run's own inputs -------------------
+
+
+def _demo_power(demo: WrenchModel) -> np.ndarray:
+    return np.mean(demo.wrench ** 2, axis=0) + np.array([gp.sigma2 for gp in demo.axes])
+
+
+def test_residual_of_the_demo_is_its_own_fit_residual() -> None:
+    demo = model()
+    fit = np.column_stack([demo.wrench[:, k] - demo.predict(demo.inputs, k) for k in range(6)])
+    f = similarity_features(demo, demo, "residual")
+    np.testing.assert_allclose(f, 0.5 * np.log(np.mean(fit ** 2, axis=0) / _demo_power(demo)),
+                               rtol=1e-9)
+
+
+def test_residual_of_a_shifted_run_grows_by_the_shift() -> None:
+    demo = model()
+    fit = np.column_stack([demo.wrench[:, k] - demo.predict(demo.inputs, k) for k in range(6)])
+    sigma = np.sqrt([gp.sigma2 for gp in demo.axes])
+    base = similarity_features(demo, demo, "residual")
+    for k_sigmas in (1.0, 3.0):
+        shift = k_sigmas * sigma
+        # the same inputs, wrench moved by k demo noise sigmas: residual r + c exactly
+        run = model(wrench_shift=0.0)
+        run = WrenchModel(run.scaling, run.inputs, run.wrench + shift, run.axes)
+        f = similarity_features(demo, run, "residual")
+        expected = np.mean((fit + shift) ** 2, axis=0)
+        np.testing.assert_allclose(np.exp(2 * f) * _demo_power(demo), expected, rtol=1e-9)
+        assert np.all(f > base)
+
+
+def test_residual_follows_the_pose_not_the_step() -> None:
+    """A run that visits the demo's poses in another order, with the wrench the demo had
+    at each pose, matches the demo: the feature reads the wrench off the run's inputs."""
+    demo = model()
+    order = np.random.default_rng(5).permutation(demo.n_steps)
+    run = WrenchModel(demo.scaling, demo.inputs[order], demo.wrench[order], demo.axes)
+    np.testing.assert_allclose(similarity_features(demo, run, "residual"),
+                               similarity_features(demo, demo, "residual"), rtol=1e-9)
+    # the step-indexed comparison sees a large difference in the same run
+    assert np.all(np.mean((run.wrench - demo.wrench) ** 2, axis=0)
+                  > 3 * np.exp(2 * similarity_features(demo, demo, "residual"))
+                  * _demo_power(demo))
+
+
+def test_residual_shape_and_axes() -> None:
+    demo = model()
+    three = WrenchModel(demo.scaling, demo.inputs, demo.wrench[:, :3], demo.axes[:3])
+    f = similarity_features(three, three, "residual")
+    assert f.shape == (3,)
+    np.testing.assert_allclose(f, similarity_features(demo, demo, "residual")[:3], rtol=1e-12)
+
+
 def test_step_mismatch_and_unknown_kind() -> None:
     with pytest.raises(FitError, match="align the run onto the demonstration with DTW"):
         similarity_features(model(n=30), model(n=31), "paper")
@@ -190,7 +243,8 @@ def test_one_kind_check_everywhere(tmp_path) -> None:  # noqa: ANN001
     with pytest.raises(UnknownFeatureKind) as caught:
         check_feature_kind("cosine")
     assert isinstance(caught.value, UsageError) and caught.value.kind == "cosine"
-    message = "unknown feature kind 'cosine'; choose one of paper, bhattacharyya, predictive"
+    message = ("unknown feature kind 'cosine'; choose one of paper, bhattacharyya, predictive, "
+               "residual")
     assert str(caught.value) == message
     result = subprocess.run([sys.executable, "-m", "mapcli", "evaluate", str(tmp_path),
                              "--features", "cosine"], capture_output=True, text=True,
