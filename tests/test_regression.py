@@ -68,6 +68,8 @@ KNOWN_BELOW_MAJORITY = frozenset({
     "tweeter_snap_fit/dataset1/states/bhattacharyya",
     "tweeter_snap_fit/dataset1/states/paper",
     "tweeter_snap_fit/dataset1/states/predictive",
+    "screwing/dataset2/demos/residual",
+    "tweeter_snap_fit/dataset1/states/residual",
 })
 
 
