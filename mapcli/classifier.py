@@ -105,6 +105,12 @@ class NaiveBayes:
         log_evidence = top + np.log(np.exp(jll - top).sum(axis=1, keepdims=True))
         return np.exp(jll - log_evidence)
 
+    def log_odds(self, X: np.ndarray) -> np.ndarray:
+        """``ln p(success | m) - ln p(failure | m)``, ndarray of shape (n,): finite where
+        :meth:`p_success` rounds to 0 or 1."""
+        jll = self.joint_log_likelihood(X)
+        return jll[:, self.classes.index("success")] - jll[:, self.classes.index("failure")]
+
     def p_success(self, X: np.ndarray) -> np.ndarray:
         """``p(success | m)``, ndarray of shape (n,)."""
         return self.predict_proba(X)[:, self.classes.index("success")]

@@ -308,14 +308,23 @@ def train(
     model_dir: ModelDir = None,
     demo: Annotated[str, typer.Option(
         metavar="NAME", help="Demo the features are computed against.")] = "default",
-    features: Annotated[str | None, typer.Option(
-        metavar="KIND", help="Feature kind: paper, bhattacharyya or predictive.")] = None,
+    features: Annotated[str, typer.Option(
+        metavar="KIND", help="auto: keep residual unless 5-fold cross-validation on these "
+        "runs clearly favours bhattacharyya or predictive; or force a kind: residual, "
+        "bhattacharyya, predictive, paper (the seed's).")] = "auto",
+    max_escape: Annotated[float | None, typer.Option(
+        metavar="RATE", callback=fraction,
+        help="Set the pass line so that at most RATE of the failed runs pass, held out "
+        "(leave-one-out); stored in the model and used by assess (default: p 0.5).")] = None,
     jobs: Jobs = None,
     recover: Recover = False,
     report: ReportDir = None,
     quiet: Quiet = False,
 ) -> None:
     """Train the pass/fail classifier on labelled reproductions.
+
+    Chooses the feature kind by cross-validation on the runs given (--features auto)
+    and records the choice and its held-out accuracy in the model (`mapcli info`).
 
     With --report DIR, also writes DIR/train.png: the training features per axis by
     class, every run's leave-one-out p(success) and the leave-one-out confusion matrix.
@@ -344,7 +353,7 @@ def train(
                 raise UsageError("no such log", path=example.path, hint="check the path")
         with _progress(len(examples), "features") as advance:
             summary = fit(resolve_model_dir(model_dir), examples, demo=demo,
-                          kind=features, jobs=jobs, recover=recover,
+                          kind=features, max_escape=max_escape, jobs=jobs, recover=recover,
                           progress=advance)
     except MapcliError as error:
         _fail(error)
@@ -374,8 +383,9 @@ def assess(
     model_dir: ModelDir = None,
     demo: Annotated[str | None, typer.Option(
         metavar="NAME", help="Demo to compare against (default: the one trained against).")] = None,
-    threshold: Annotated[float, typer.Option(
-        metavar="P", callback=probability, help="p(success) below which a part fails.")] = 0.5,
+    threshold: Annotated[float | None, typer.Option(
+        metavar="P", callback=probability, help="p(success) below which a part fails "
+        "(default: the model's pass line, 0.5 unless trained with --max-escape).")] = None,
     json_lines: Annotated[bool, typer.Option("--json", help="JSON Lines on stdout.")] = False,
     jobs: AssessJobs = None,
     recover: Recover = False,
@@ -430,7 +440,8 @@ def assess(
             folder = pictures_mod.prepare_report_dir(report)
             pictures = [folder / name for name in names]
         assessor = load_assessor(resolve_model_dir(model_dir), demo=demo)
-        drawer = (pictures_mod.AssessmentPictures(assessor, threshold) if report is not None
+        line = assessor.threshold if threshold is None else threshold  # what decides
+        drawer = (pictures_mod.AssessmentPictures(assessor, line) if report is not None
                   else None)
     except MapcliError as error:
         _fail(error)
@@ -472,7 +483,7 @@ def assess(
     if drawer is not None and not json_lines:
         _info(f"report: {len(drawer.written)} picture(s) in {report}")
     if labelled is not None:
-        _labels_check(labelled, results, labels, threshold, min_accuracy, max_escape, trouble)
+        _labels_check(labelled, results, labels, line, min_accuracy, max_escape, trouble)
     if trouble or any(isinstance(r, AssessFailure) for r in results):
         raise typer.Exit(EXIT_TROUBLE)
     if any(r.verdict == "fail" for r in results):  # type: ignore[union-attr]

@@ -86,8 +86,8 @@ def at_least(low: int) -> Any:
     return check
 
 
-def probability(value: float) -> float:
-    if not 0.0 <= value <= 1.0:
+def probability(value: float | None) -> float | None:
+    if value is not None and not 0.0 <= value <= 1.0:
         raise OptionValue(f"must be a probability in [0, 1] (got {value:g})")
     return value
 

@@ -9,7 +9,7 @@ a demo's live axis that is constant in the run is a sensor fault (:func:`check_s
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,6 +76,16 @@ def run_features(demo: Demo, run: Run, kind: str, *, jobs: int | None = None) ->
     model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench,
                             demo.model.scaling, jobs=jobs, axes=demo.axes)
     return similarity_features(demo.model, model, kind)
+
+
+def run_feature_set(demo: Demo, run: Run, kinds: Sequence[str], *,
+                    jobs: int | None = None) -> dict[str, np.ndarray]:
+    """:func:`run_features` of several kinds from one fit of the run's GPs:
+    kind -> (n_axes,), in ``kinds`` order."""
+    check_sensor(demo, run)
+    model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench,
+                            demo.model.scaling, jobs=jobs, axes=demo.axes)
+    return {kind: similarity_features(demo.model, model, kind) for kind in kinds}
 
 
 def check_sensor(demo: Demo, run: Run) -> None:

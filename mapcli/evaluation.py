@@ -14,7 +14,7 @@ each a separate computation, each counted once in every mean:
 * ``loo``: leave-one-out over one dataset (the seed's Tables III, IV).
 
 Methods (rows): ``mapcli`` is exactly what ``fit-demo`` + ``train`` + ``assess`` do
-with their shipped defaults (:func:`mapcli.validation.station_feature_kind`,
+with their shipped defaults (:func:`mapcli.validation.station_feature_kinds`,
 :func:`mapcli.validation.station_classifier`, :data:`~mapcli.validation.ASSESS_THRESHOLD`);
 the feature kinds with the same classifier; and the baselines of
 :mod:`mapcli.baselines` (``envelope``, ``dtw_1nn``, ``majority``, ``trivial``).
@@ -53,7 +53,13 @@ from mapcli.model.axes import axis_columns, live_axes
 from mapcli.model.gp import WrenchModel
 from mapcli.model.kernel import InputScaling
 from mapcli.runs import Run, load_run
-from mapcli.validation import ASSESS_THRESHOLD, Predict, nb_predict, station_feature_kind
+from mapcli.validation import (
+    ASSESS_THRESHOLD,
+    Predict,
+    nb_predict,
+    station_feature_kinds,
+    station_predict,
+)
 
 PROTOCOLS = ("states", "demos", "loo")
 STATION = "mapcli"
@@ -291,7 +297,7 @@ def _majority_predict(train_x: np.ndarray, train_y: Sequence[str],
 def _inputs(data: FeaturizedDataset, method: str) -> np.ndarray:
     """What ``method`` is trained on and applied to, one row per run. (n, ...)"""
     if method == STATION:
-        return data.features[station_feature_kind()]
+        return np.stack([data.features[k] for k in station_feature_kinds()], axis=1)
     if method in FEATURE_KINDS:
         return data.features[method]
     if method == "trivial":
@@ -307,7 +313,9 @@ def _predictor(method: str) -> Predict:
         return functools.partial(_baseline_predict, method)
     if method == "majority":
         return _majority_predict
-    return nb_predict  # mapcli, the feature kinds and trivial: the station's classifier
+    if method == STATION:
+        return station_predict
+    return nb_predict  # the feature kinds and trivial: Naive Bayes
 
 
 def held_out(data: FeaturizedDataset, method: str, protocol: str,

@@ -87,9 +87,11 @@ from mapcli.model.numerics import cholesky, log_det, single_threaded_blas
 FEATURE_KINDS: tuple[str, ...] = ("paper", "bhattacharyya", "predictive", "residual")
 """Feature kinds :func:`similarity_features` computes."""
 
-DEFAULT_FEATURE_KIND = "bhattacharyya"
-"""What ``train`` uses without ``--features`` (via :func:`mapcli.validation.station_feature_kind`);
-docs/evaluation.md measures it as the ``mapcli`` row, against the baselines."""
+DEFAULT_FEATURE_KIND = "residual"
+"""The kind ``train --features auto`` (the default) keeps unless the station's own runs
+say clearly otherwise (:mod:`mapcli.decision`). Chosen on the tuning seed only
+(``mapcli simulate --seed 1``; ``benchmarks/research_decision.py``, nested): states
+87.1 % against 80.0 % for ``bhattacharyya`` and 77.1 % for ``predictive``."""
 
 PREDICTIVE_JITTER = 1.0
 """``eps_k`` of the predictive feature, as a fraction of the demo's noise variance."""

@@ -167,12 +167,18 @@ class ClassifierEntry:
     n_failure: int
     loo_accuracy: float
     trained: str
+    threshold: float = 0.5
+    max_escape: float | None = None
+    feature_choice: Mapping[str, Any] | None = None  # decision.KindChoice.to_dict()
 
     def to_dict(self) -> dict[str, Any]:
         return {"file": self.file, "feature_kind": self.feature_kind,
                 "default_demo": self.default_demo, "trained_against": dict(self.trained_against),
                 "n_success": self.n_success, "n_failure": self.n_failure,
-                "loo_accuracy": self.loo_accuracy, "trained": self.trained}
+                "loo_accuracy": self.loo_accuracy, "trained": self.trained,
+                "threshold": self.threshold, "max_escape": self.max_escape,
+                "feature_choice": (dict(self.feature_choice) if self.feature_choice
+                                   else None)}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> ClassifierEntry:
@@ -185,7 +191,12 @@ class ClassifierEntry:
                    trained_against={str(k): str(v) for k, v in trained.items()},
                    n_success=int(data["n_success"]), n_failure=int(data["n_failure"]),
                    loo_accuracy=float(data.get("loo_accuracy", float("nan"))),
-                   trained=str(data.get("trained")))
+                   trained=str(data.get("trained")),
+                   threshold=float(data.get("threshold", 0.5)),
+                   max_escape=(None if data.get("max_escape") is None
+                               else float(data["max_escape"])),
+                   feature_choice=(dict(data["feature_choice"]) if isinstance(
+                       data.get("feature_choice"), dict) else None))
 
 
 @dataclass(frozen=True)

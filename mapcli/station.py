@@ -29,11 +29,13 @@ import numpy as np
 
 from mapcli import __version__
 from mapcli.classifier import NaiveBayes
+from mapcli.decision import KindChoice
 from mapcli.demos import (
     Demo,
     check_same_axes,
     ignored_axes_warning,
     load_demo,
+    run_feature_set,
     run_features,
 )
 from mapcli.errors import (
@@ -69,11 +71,9 @@ from mapcli.pool import can_fork, forked_map
 from mapcli.reasons import Band, Reason, find_reasons, judging_band
 from mapcli.runs import Run, load_run, run_to_bytes
 from mapcli.validation import (
-    ASSESS_THRESHOLD,
     confusion,
-    leave_one_out,
     station_classifier,
-    station_feature_kind,
+    station_feature_kinds,
 )
 
 # --- demos --------------------------------------------------------------------
@@ -174,6 +174,9 @@ class TrainSummary:
     feature_means: dict[str, np.ndarray]  # label -> (n_axes,)
     elapsed_s: float
     axes: tuple[str, ...] = AXES    # the features' axes (the demo's live axes)
+    threshold: float = 0.5          # the pass line stored in the model
+    max_escape: float | None = None  # what the pass line was chosen for (--max-escape)
+    choice: KindChoice | None = None  # the candidates' CV accuracies, the kind kept
 
 
 def _display_path(path: Path) -> str:
@@ -185,7 +188,8 @@ def _display_path(path: Path) -> str:
 
 
 def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str = "default",
-          kind: str | None = None, jobs: int | None = None, recover: bool = False,
+          kind: str | None = None, max_escape: float | None = None, jobs: int | None = None,
+          recover: bool = False,
           progress: Callable[[LabelledLog], None] | None = None) -> TrainSummary:
     """Train the Naive Bayes classifier on labelled reproductions (seed eqs. 7-8).
 
@@ -193,7 +197,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
     classifier is :func:`~mapcli.validation.station_classifier` (what ``evaluate``'s
     ``mapcli`` row measures).
     """
-    kind = station_feature_kind(kind)
+    kinds = station_feature_kinds(kind)
     check_training_set(examples)
     started = time.perf_counter()
     directory = Path(model_dir)
@@ -203,7 +207,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                              hint=f"run `mapcli fit-demo DEMO.mcap -m {directory}` first")
         snapshot = read_model(directory)
         demos: dict[str, Demo] = {}
-        rows: list[np.ndarray] = []
+        rows: dict[str, list[np.ndarray]] = {k: [] for k in kinds}
         logs: list[dict[str, Any]] = []
         for example in examples:
             name = example.demo or demo
@@ -212,20 +216,27 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                 check_same_axes(demos, snapshot.path)
             with naming(example.path):
                 run = prepare_run(example.path, demos[name], recover=recover)
-                rows.append(run_features(demos[name], run, kind, jobs=jobs))
+                for k, values in run_feature_set(demos[name], run, kinds, jobs=jobs).items():
+                    rows[k].append(values)
             logs.append({"path": _display_path(example.path), "label": example.label, "demo": name,
                          "sha256": run.meta.source.sha256})
             if progress is not None:
                 progress(example)
         labels = [example.label for example in examples]
-        features = np.vstack(rows)
+        chosen = station_classifier({k: np.vstack(v) for k, v in rows.items()}, labels,
+                                    max_escape=max_escape)
+        kind = chosen.kind
+        features = np.vstack(rows[kind])
         axes = next(iter(demos.values())).axes
-        nb = station_classifier(features, labels)
-        loo = leave_one_out(features, labels)
+        nb = chosen.naive_bayes
+        loo = chosen.held_out_p
         train_p = nb.p_success(features)
         classifier_payload = {
             "naive_bayes": nb.to_dict(),
             "feature_kind": kind,
+            "threshold": chosen.threshold,
+            "max_escape": max_escape,
+            "feature_choice": chosen.choice.to_dict(),
             "axes": list(axes),
             "features": features.tolist(),
             "labels": labels,
@@ -239,17 +250,20 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
             file=CLASSIFIER_FILE, feature_kind=kind, default_demo=demo,
             trained_against={name: d.fingerprint for name, d in sorted(demos.items())},
             n_success=labels.count(SUCCESS), n_failure=labels.count(FAILURE),
-            loo_accuracy=float(np.mean((loo >= 0.5) == (np.array(labels) == SUCCESS))),
-            trained=now)
+            loo_accuracy=float(np.mean((loo >= chosen.threshold)
+                                       == (np.array(labels) == SUCCESS))),
+            trained=now, threshold=chosen.threshold, max_escape=max_escape,
+            feature_choice=chosen.choice.to_dict())
         manifest = replace(snapshot.manifest, updated=now, classifier=classifier)
         write_model(directory, manifest, files)
     actual = np.array(labels) == SUCCESS
     return TrainSummary(
         model_dir=directory, demo=demo, feature_kind=kind,
         n_success=int(actual.sum()), n_failure=int((~actual).sum()),
-        train_accuracy=float(np.mean((train_p >= 0.5) == actual)),
-        loo_accuracy=float(np.mean((loo >= 0.5) == actual)),
-        loo_confusion=confusion(labels, loo),
+        train_accuracy=float(np.mean((train_p >= chosen.threshold) == actual)),
+        loo_accuracy=float(np.mean((loo >= chosen.threshold) == actual)),
+        loo_confusion=confusion(labels, loo, chosen.threshold),
+        threshold=chosen.threshold, max_escape=max_escape, choice=chosen.choice,
         feature_means={label: features[np.array(labels) == label].mean(axis=0)
                        for label in (SUCCESS, FAILURE)},
         elapsed_s=time.perf_counter() - started, axes=axes,
@@ -273,6 +287,8 @@ class Assessment:
     elapsed_s: float
     warnings: tuple[str, ...]
     axes: tuple[str, ...] = AXES  # the demo's live (modelled) axes
+    threshold: float = 0.5        # the pass line that decided: pass when p >= threshold
+    threshold_from: str = "model"  # "model" (train's, see --max-escape) or "--threshold"
     reasons: tuple[Reason, ...] = ()
     """Where the run left the band (:mod:`mapcli.reasons`), most severe first. What the
     band says, not the verdict: a PASS can carry reasons and a FAIL none."""
@@ -284,6 +300,8 @@ class Assessment:
             "log": self.log,
             "verdict": self.verdict,
             "p_success": self.p_success,
+            "threshold": self.threshold,
+            "threshold_from": self.threshold_from,
             "features": dict(zip(self.axes, self.features, strict=True)),
             "feature_kind": self.feature_kind,
             "demo": self.demo,
@@ -313,9 +331,11 @@ class Assessor:
     demo: Demo
     classifier: NaiveBayes
     feature_kind: str
+    threshold: float = 0.5   # the model's pass line (train, --max-escape)
 
-    def assess(self, path: str | Path, *, threshold: float = ASSESS_THRESHOLD,
+    def assess(self, path: str | Path, *, threshold: float | None = None,
                jobs: int | None = None, recover: bool = False) -> Assessment:
+        """Assess one log; ``threshold`` None: the model's pass line."""
         started = time.perf_counter()
         with naming(path):
             run = prepare_run(path, self.demo, recover=recover)
@@ -328,8 +348,11 @@ class Assessor:
         ignored = ignored_axes_warning(self.demo, run)
         if ignored:
             warnings.append(ignored)
+        line, source = ((self.threshold, "model") if threshold is None
+                        else (float(threshold), "--threshold"))
         return Assessment(
-            log=str(path), verdict="pass" if p >= threshold else "fail", p_success=p,
+            log=str(path), verdict="pass" if p >= line else "fail", p_success=p,
+            threshold=line, threshold_from=source,
             features=tuple(float(v) for v in features), feature_kind=self.feature_kind,
             demo=self.demo.name, model=str(self.model_dir),
             elapsed_s=time.perf_counter() - started, warnings=tuple(warnings),
@@ -371,6 +394,7 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
         classifier = NaiveBayes.from_dict(payload["naive_bayes"])
         kind = str(payload["feature_kind"])
         axes = tuple(str(a) for a in payload.get("axes", AXES))
+        threshold = float(payload.get("threshold", 0.5))
     except UnsafeModelFile:
         raise
     except Exception:
@@ -395,7 +419,10 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
         raise ModelError(f"the classifier was trained on wrench axes {' '.join(axes)} but demo "
                          f"{name!r} models {' '.join(loaded.axes)}", path=snapshot.path,
                          hint="assess against a demo with the same axes, or retrain")
-    return Assessor(Path(model_dir), loaded, classifier, kind)
+    if not 0.0 <= threshold <= 1.0:
+        raise ModelError(f"the classifier's pass line {threshold!r} is not a probability",
+                         path=snapshot.path, hint=retrain)
+    return Assessor(Path(model_dir), loaded, classifier, kind, threshold)
 
 
 # A batch of at least this many logs is spread over worker processes (one per job); for
@@ -403,7 +430,8 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
 PARALLEL_MIN_LOGS = 8
 
 
-def assess_logs(assessor: Assessor, logs: Iterable[str | Path], *, threshold: float = 0.5,
+def assess_logs(assessor: Assessor, logs: Iterable[str | Path], *,
+                threshold: float | None = None,
                 jobs: int | None = None, recover: bool = False
                 ) -> Iterator[Assessment | AssessFailure]:
     """Assess each log, in order; a bad log yields an :class:`AssessFailure` and the rest go on.
@@ -425,7 +453,8 @@ def assess_logs(assessor: Assessor, logs: Iterable[str | Path], *, threshold: fl
                                             jobs=1, recover=recover), logs, workers)
 
 
-def _assess_or_fail(assessor: Assessor, log: str | Path, *, threshold: float, jobs: int | None,
+def _assess_or_fail(assessor: Assessor, log: str | Path, *, threshold: float | None,
+                    jobs: int | None,
                     recover: bool) -> Assessment | AssessFailure:
     try:
         return assessor.assess(log, threshold=threshold, jobs=jobs, recover=recover)

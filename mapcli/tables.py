@@ -60,8 +60,27 @@ def train_line(summary: Any) -> str:
     return f"{_trained(summary)}: leave-one-out accuracy {summary.loo_accuracy:.1%}"
 
 
+def choice_text(choice: Any) -> str:
+    """``5-fold CV accuracy 87.5 % [69.0, 95.7] (residual 87.5 %, bhattacharyya 80.0 %)``."""
+    others = ", ".join(f"{k} {v:.1%}" for k, v in choice["candidates"].items())
+    low, high = choice["cv_accuracy_ci95"]
+    return (f"{choice['folds']}-fold CV accuracy {choice['cv_accuracy']:.1%} "
+            f"[{low:.1%}, {high:.1%}] ({others})")
+
+
+def _pass_line(threshold: float, max_escape: float | None) -> str:
+    if max_escape is None:
+        return f"pass line p(success) >= {threshold:.3g}"
+    return (f"pass line p(success) >= {threshold:.3g}, set for a held-out escape rate "
+            f"<= {max_escape:.1%} (--max-escape)")
+
+
 def train_summary(console: Any, summary: Any) -> None:
     console.print(f"{_trained(summary)} ({summary.elapsed_s:.1f} s)", markup=False)
+    if summary.choice is not None:
+        console.print(f"features chosen by {choice_text(summary.choice.to_dict())}",
+                      markup=False)
+    console.print(_pass_line(summary.threshold, summary.max_escape), markup=False)
     console.print(f"training accuracy:      {summary.train_accuracy:6.1%}")
     console.print(f"leave-one-out accuracy: {summary.loo_accuracy:6.1%}")
     c = summary.loo_confusion
@@ -161,6 +180,9 @@ def model_info(console: Any, snapshot: Any, this_version: str = "") -> None:
         return
     console.print("[bold]classifier[/bold]")
     console.print(f"  features {c.feature_kind}, default demo {c.default_demo}")
+    if c.feature_choice:
+        console.print(f"  chosen by {choice_text(c.feature_choice)}", markup=False)
+    console.print(f"  {_pass_line(c.threshold, c.max_escape)}", markup=False)
     console.print(f"  training {c.n_success + c.n_failure} runs: {c.n_success} "
                   f"successes + {c.n_failure} failures")
     console.print(f"  accuracy {c.loo_accuracy:.1%} leave-one-out")

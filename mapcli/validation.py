@@ -2,7 +2,7 @@
 
 One implementation for ``train`` (its classifier, its leave-one-out accuracy and
 confusion) and for ``evaluate`` (every protocol, feature kinds and baselines
-alike). :func:`station_feature_kind`, :func:`station_classifier` and
+alike). :func:`station_feature_kinds`, :func:`station_classifier` and
 :data:`ASSESS_THRESHOLD` are what ``fit-demo`` + ``train`` + ``assess`` do with
 their shipped defaults; ``evaluate``'s ``mapcli`` row calls the same functions,
 so a change to what ``train`` chooses changes that row with it.
@@ -10,7 +10,7 @@ so a change to what ``train`` chooses changes that row with it.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -18,37 +18,63 @@ import numpy as np
 from mapcli.labels import SUCCESS
 
 if TYPE_CHECKING:
-    from mapcli.classifier import NaiveBayes
+    from mapcli.decision import StationClassifier
 
 ASSESS_THRESHOLD = 0.5
 """``assess``'s default: a part fails when p(success) is below this."""
 
 
-def station_feature_kind(requested: str | None = None) -> str:
-    """The feature kind ``train`` uses: ``requested`` (``--features``), else the shipped
-    default :data:`mapcli.features.DEFAULT_FEATURE_KIND`."""
-    from mapcli.features import DEFAULT_FEATURE_KIND, check_feature_kind
+def station_feature_kinds(requested: str | None = None) -> tuple[str, ...]:
+    """The feature kinds ``train`` computes: ``requested`` (``--features KIND``), or for
+    None / ``"auto"`` (the default) the candidates it chooses between,
+    :data:`mapcli.decision.CANDIDATE_KINDS`."""
+    from mapcli.decision import CANDIDATE_KINDS
+    from mapcli.features import check_feature_kind
 
-    return check_feature_kind(requested or DEFAULT_FEATURE_KIND)
+    if requested in (None, AUTO):
+        return CANDIDATE_KINDS
+    return (check_feature_kind(str(requested)),)
 
 
-def station_classifier(features: np.ndarray, labels: Sequence[str]) -> NaiveBayes:
-    """The classifier ``train`` fits: Gaussian Naive Bayes (seed eqs. 7-8) on
-    ``features`` (n_runs, n_axes) with ``labels`` (n_runs,)."""
-    from mapcli.classifier import fit_naive_bayes
+AUTO = "auto"
+"""``train --features auto``: choose the kind by cross-validation (the default)."""
 
-    return fit_naive_bayes(features, list(labels))
+
+def station_classifier(features: Mapping[str, np.ndarray], labels: Sequence[str], *,
+                       max_escape: float | None = None) -> StationClassifier:
+    """The classifier ``train`` fits (:func:`mapcli.decision.fit_station_classifier`):
+    ``features`` kind -> (n_runs, n_axes) for :func:`station_feature_kinds`."""
+    from mapcli.decision import fit_station_classifier
+
+    return fit_station_classifier(features, labels, max_escape=max_escape)
+
+
+def station_predict(train_x: np.ndarray, train_y: Sequence[str],
+                    test_x: np.ndarray) -> np.ndarray:
+    """:data:`Predict` of the ``mapcli`` row: ``train`` with its defaults on the training
+    rows, applied to the test rows. Rows (n, n_kinds, n_axes) stack the features of
+    :func:`station_feature_kinds` in order. p(success) (m,), already on assess's scale:
+    a pass when ``>= ASSESS_THRESHOLD``."""
+    kinds = station_feature_kinds()
+    if len(set(train_y)) < 2:
+        return np.full(len(test_x), 1.0 if train_y[0] == SUCCESS else 0.0)
+    chosen = station_classifier({k: train_x[:, i] for i, k in enumerate(kinds)}, train_y)
+    return chosen.p_success(test_x[:, kinds.index(chosen.kind)])
+
 
 Predict = Callable[[np.ndarray, Sequence[str], np.ndarray], np.ndarray]
 """``predict(train_x, train_y, test_x)``: p(success) (or pass 1/0) of each test row. (m,)"""
 
 
 def nb_predict(train_x: np.ndarray, train_y: Sequence[str], test_x: np.ndarray) -> np.ndarray:
-    """p(success) of each row of ``test_x`` from :func:`station_classifier` fitted on the
-    training rows; a single training class (NB cannot be fitted) predicts that class. (m,)"""
+    """p(success) of each row of ``test_x`` from Gaussian Naive Bayes (seed eqs. 7-8)
+    fitted on the training rows; a single training class (NB cannot be fitted) predicts
+    that class. (m,)"""
     if len(set(train_y)) < 2:
         return np.full(len(test_x), 1.0 if train_y[0] == SUCCESS else 0.0)
-    return station_classifier(train_x, train_y).p_success(test_x)
+    from mapcli.classifier import fit_naive_bayes
+
+    return fit_naive_bayes(train_x, list(train_y)).p_success(test_x)
 
 
 def folds(n: int, count: int | None) -> list[np.ndarray]:

@@ -1,0 +1,169 @@
+"""From the classifier's scores to a verdict a QA engineer can set: which feature kind,
+and where the pass line is.
+
+Both are chosen by ``train`` from held-out predictions on the station's own labelled
+runs (never from the runs it is later judged on):
+
+* :func:`choose_kind` (``train --features auto``, the default): the candidate kinds'
+  stratified 5-fold accuracies; the default kind is kept unless another candidate
+  is right on at least :data:`AUTO_MARGIN` more held-out runs. With 20-40 runs the
+  accuracies of the candidates differ by noise more often than not, and switching
+  on noise costs: measured on the tuning seed (``mapcli simulate --seed 1``,
+  ``benchmarks/research_decision.py``, nested inside each training split), plain
+  "best CV accuracy" scored 84.3 % (states) against 87.1 % for always ``residual``;
+  a margin of 1, 2, 3 runs gave 84.8, 86.2, 87.1 %.
+* :func:`escape_threshold` (``train --max-escape RATE``): the lowest pass line whose
+  held-out escape rate (failures passed / failures) is at most RATE, so the station
+  gives up as few good parts as that escape rate allows.
+
+Platt scaling of the Naive Bayes log-odds was measured the same way and is not
+used: fitted inside each training split it moved the pass line the wrong way
+(states 84.3 -> 80.5 %, escape rate 19 -> 36 %), and its slope-only form raised the
+Brier score (0.128 -> 0.170); see ``benchmarks/research_decision.py``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mapcli.labels import SUCCESS
+from mapcli.metrics import wilson_interval
+
+
+def escape_threshold(p_success: np.ndarray, labels: Sequence[str], max_escape: float) -> float:
+    """The lowest pass line ``t`` (pass when ``p >= t``) whose escape rate on these
+    held-out predictions is at most ``max_escape``.
+
+    With ``m`` failures, at most ``k = floor(max_escape * m)`` may pass: ``t`` lies
+    just above the ``(k + 1)``-th highest failure p (the midpoint to the next higher
+    prediction of any run, or a hair above it). No failures: 0.5.
+
+    Args:
+        p_success: (n,) held-out p(success).
+        labels: (n,) ``"success"`` / ``"failure"``.
+        max_escape: a fraction in [0, 1].
+    """
+    p = np.asarray(p_success, dtype=float)
+    failing = np.sort(p[np.array([label != SUCCESS for label in labels])])[::-1]
+    allowed = int(math.floor(max_escape * len(failing) + 1e-9))
+    if len(failing) == 0 or allowed >= len(failing):
+        return 0.5 if len(failing) == 0 else float(min(0.5, failing.min()))
+    highest_blocked = float(failing[allowed])
+    above = p[p > highest_blocked]
+    if len(above):
+        return 0.5 * (highest_blocked + float(above.min()))
+    return float(np.nextafter(highest_blocked, np.inf))
+
+
+@dataclass(frozen=True)
+class KindChoice:
+    """Which feature kind ``train`` kept and how each candidate did (held out)."""
+
+    kind: str
+    accuracy: float                   # cross-validated accuracy of ``kind``
+    accuracy_low: float               # its Wilson 95 % interval
+    accuracy_high: float
+    candidates: Mapping[str, float] = field(default_factory=dict)  # kind -> CV accuracy
+    folds: int = 5
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "cv_accuracy": self.accuracy,
+                "cv_accuracy_ci95": [self.accuracy_low, self.accuracy_high],
+                "candidates": dict(self.candidates), "folds": self.folds}
+
+
+def choose_kind(held_out: Mapping[str, np.ndarray], labels: Sequence[str], *,
+                preferred: str | None = None, margin: int = 0, folds: int = 5,
+                threshold: float = 0.5) -> KindChoice:
+    """The kind whose held-out p(success) (n,) gives the most correct verdicts.
+
+    Args:
+        held_out: kind -> (n,) cross-validated p, in preference order for ties.
+        preferred: kept unless another kind is right on at least ``margin`` more runs.
+    """
+    actual = np.array([label == SUCCESS for label in labels])
+    correct = {kind: int(np.sum((p >= threshold) == actual)) for kind, p in held_out.items()}
+    best = max(correct.values())
+    kind = next(k for k, c in correct.items() if c == best)
+    if preferred in correct and correct[kind] < correct[preferred] + max(margin, 1):
+        kind = preferred
+    low, high = wilson_interval(correct[kind], len(actual))
+    return KindChoice(kind, correct[kind] / len(actual), low, high,
+                      {k: c / len(actual) for k, c in correct.items()}, folds)
+
+
+CANDIDATE_KINDS: tuple[str, ...] = ("residual", "bhattacharyya", "predictive")
+"""What ``train --features auto`` (the default) chooses between; the first is the
+default kind (:data:`mapcli.features.DEFAULT_FEATURE_KIND`). ``paper`` is left out: it
+is the seed's feature, kept exact for reproducing the seed, and near chance at
+N = 100 (docs/method.md)."""
+
+AUTO_MARGIN = 3
+"""Held-out runs another kind must get right beyond the default kind to replace it
+(chosen on the tuning seed, module notes)."""
+
+SELECTION_FOLDS = 5
+"""Stratified folds of the cross-validation that chooses the kind."""
+
+
+@dataclass(frozen=True, eq=False)
+class StationClassifier:
+    """What ``train`` keeps: the kind, its Naive Bayes and the pass line.
+
+    Attributes:
+        held_out_p: (n,) leave-one-out p(success) of the training runs, in training
+            order (what the train report and the pass line are based on).
+        threshold: pass when p(success) >= threshold.
+        max_escape: the escape rate the threshold was chosen for, or None (0.5).
+    """
+
+    kind: str
+    naive_bayes: Any          # mapcli.classifier.NaiveBayes
+    threshold: float
+    max_escape: float | None
+    choice: KindChoice
+    held_out_p: np.ndarray
+
+    def p_success(self, features: np.ndarray) -> np.ndarray:
+        """p(success) of feature rows (n, n_axes) of :attr:`kind`. (n,)"""
+        return np.asarray(self.naive_bayes.p_success(features))
+
+
+def _nb_p(train_x: np.ndarray, train_y: Sequence[str], test_x: np.ndarray) -> np.ndarray:
+    from mapcli.validation import nb_predict
+
+    return nb_predict(train_x, train_y, test_x)
+
+
+def fit_station_classifier(features: Mapping[str, np.ndarray], labels: Sequence[str], *,
+                           max_escape: float | None = None) -> StationClassifier:
+    """Choose the kind, fit Naive Bayes and set the pass line.
+
+    Args:
+        features: kind -> (n_runs, n_axes) training features, in preference order;
+            several kinds: :func:`choose_kind` over stratified
+            :data:`SELECTION_FOLDS`-fold predictions, the first kind preferred by
+            :data:`AUTO_MARGIN` runs; one kind: that kind (``--features KIND``).
+        labels: (n_runs,) ``"success"`` / ``"failure"``.
+        max_escape: choose the pass line for at most this held-out (leave-one-out)
+            escape rate (:func:`escape_threshold`); None: 0.5.
+    """
+    from mapcli.classifier import fit_naive_bayes
+    from mapcli.validation import cross_validate
+
+    labels = list(labels)
+    kinds = list(features)
+    selected = {kind: cross_validate(np.asarray(features[kind]), labels, SELECTION_FOLDS,
+                                     _nb_p, stratified=True) for kind in kinds}
+    choice = choose_kind(selected, labels, preferred=kinds[0], margin=AUTO_MARGIN,
+                         folds=SELECTION_FOLDS)
+    x = np.asarray(features[choice.kind])
+    loo = cross_validate(x, labels, None, _nb_p)
+    threshold = 0.5 if max_escape is None else escape_threshold(loo, labels, max_escape)
+    return StationClassifier(choice.kind, fit_naive_bayes(x, labels), threshold, max_escape,
+                             choice, loo)

@@ -1,0 +1,76 @@
+"""train's choices: the feature kind and the escape-rate pass line."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mapcli.decision import AUTO_MARGIN, choose_kind, escape_threshold, fit_station_classifier
+from mapcli.labels import FAILURE, SUCCESS
+
+
+def _escape(p: np.ndarray, labels: list[str], line: float) -> float:
+    fail = np.array([label == FAILURE for label in labels])
+    return float(np.mean(p[fail] >= line))
+
+
+@pytest.mark.parametrize("max_escape", [0.0, 0.1, 0.25, 0.5])
+def test_escape_threshold_is_the_lowest_line_meeting_the_rate(max_escape: float) -> None:
+    rng = np.random.default_rng(1)
+    labels = [SUCCESS] * 30 + [FAILURE] * 20
+    p = np.r_[rng.uniform(0.3, 1.0, 30), rng.uniform(0.0, 0.8, 20)]
+    line = escape_threshold(p, labels, max_escape)
+    assert _escape(p, labels, line) <= max_escape + 1e-12
+    # Any lower line that changes a verdict lets one failure too many through, or only
+    # adds successes (so the line could not be lower without breaking the rate).
+    lower = p[p < line]
+    if len(lower):
+        assert _escape(p, labels, float(lower.max())) > max_escape
+
+
+def test_escape_threshold_without_failures_is_the_default() -> None:
+    assert escape_threshold(np.array([0.2, 0.9]), [SUCCESS, SUCCESS], 0.05) == 0.5
+
+
+def test_choose_kind_takes_the_most_correct_and_breaks_ties_by_order() -> None:
+    labels = [SUCCESS, SUCCESS, FAILURE, FAILURE]
+    held_out = {"a": np.array([0.9, 0.2, 0.1, 0.1]),   # 3 correct
+                "b": np.array([0.9, 0.9, 0.1, 0.1]),   # 4 correct
+                "c": np.array([0.9, 0.9, 0.2, 0.3])}   # 4 correct, later
+    choice = choose_kind(held_out, labels)
+    assert choice.kind == "b"
+    assert choice.accuracy == 1.0
+    assert choice.candidates == {"a": 0.75, "b": 1.0, "c": 1.0}
+    assert 0.0 < choice.accuracy_low < 1.0 == choice.accuracy_high
+
+
+def test_the_preferred_kind_is_kept_unless_another_wins_by_the_margin() -> None:
+    labels = [SUCCESS] * 5 + [FAILURE] * 5
+    truth = np.array([1.0] * 5 + [0.0] * 5)
+    wrong_on = {k: truth.copy() for k in ("pref", "other")}
+    wrong_on["pref"][:3] = 0.0          # pref: 7 right
+    wrong_on["other"][:1] = 0.0         # other: 9 right, 2 more
+    assert choose_kind(wrong_on, labels, preferred="pref", margin=3).kind == "pref"
+    assert choose_kind(wrong_on, labels, preferred="pref", margin=2).kind == "other"
+    kept = choose_kind(wrong_on, labels, preferred="pref", margin=3)
+    assert kept.accuracy == 0.7 and kept.candidates["other"] == 0.9
+
+
+def test_station_classifier_chooses_measures_and_sets_the_line() -> None:
+    rng = np.random.default_rng(3)
+    labels = [SUCCESS] * 12 + [FAILURE] * 12
+    y = np.array([1.0] * 12 + [0.0] * 12)
+    useless = rng.normal(size=(24, 3))                       # no signal
+    telling = rng.normal(size=(24, 3)) + 4.0 * y[:, None]    # separates the classes
+    chosen = fit_station_classifier({"useless": useless, "telling": telling}, labels)
+    assert chosen.kind == "telling"                          # wins by far more than the margin
+    assert chosen.choice.candidates["telling"] >= chosen.choice.candidates["useless"] + (
+        AUTO_MARGIN / 24)
+    assert chosen.threshold == 0.5 and chosen.max_escape is None
+    assert chosen.held_out_p.shape == (24,)
+    forced = fit_station_classifier({"useless": useless}, labels)
+    assert forced.kind == "useless"
+    strict = fit_station_classifier({"telling": telling + rng.normal(scale=3.0, size=(24, 3))},
+                                    labels, max_escape=0.0)
+    failures = strict.held_out_p[12:]
+    assert np.all(failures < strict.threshold)               # no held-out failure passes
