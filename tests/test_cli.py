@@ -28,7 +28,8 @@ def test_exit_codes_and_json_lines(toy_model, toy_dataset):
     assert record["verdict"] == "pass" and record["log"] == str(ok)
     assert set(record["features"]) == {"fx", "fy", "fz", "tx", "ty", "tz"}
     assert set(record) == {"log", "verdict", "p_success", "features", "feature_kind", "demo",
-                           "model", "elapsed_s", "warnings", "reasons"}
+                           "model", "elapsed_s", "warnings", "reasons", "threshold",
+                           "threshold_from"}
     assert all(set(r) >= {"axis", "direction", "text"} for r in record["reasons"])
     failed = run_mapcli("assess", "-m", toy_model, "--json", ok, bad)
     assert failed.returncode == 1

@@ -74,3 +74,87 @@ def test_station_classifier_chooses_measures_and_sets_the_line() -> None:
                                     labels, max_escape=0.0)
     failures = strict.held_out_p[12:]
     assert np.all(failures < strict.threshold)               # no held-out failure passes
+
+
+# --- through the real CLI ------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def toy_model(tmp_path_factory: pytest.TempPathFactory):
+    from helpers.cli import run_mapcli
+    from helpers.toy import write_dataset
+
+    root = write_dataset(tmp_path_factory.mktemp("decision") / "dataset",
+                         n_success=6, n_failure=6, seed=5)
+    model = root.parent / "model"
+    done = run_mapcli("fit-demo", root / "demo.mcap", "-m", model, "-q")
+    assert done.returncode == 0, done.stderr
+    return root, model
+
+
+def _assess(model, log, *extra):
+    import json
+
+    from helpers.cli import run_mapcli
+
+    done = run_mapcli("assess", "-m", model, "--json", log, *extra)
+    assert done.returncode in (0, 1), done.stderr
+    return json.loads(done.stdout.splitlines()[0])
+
+
+def test_max_escape_line_is_stored_and_used_unless_overridden(toy_model, tmp_path):
+    import shutil
+
+    from helpers.cli import run_mapcli
+
+    from mapcli.model_store import read_model
+
+    root, base = toy_model
+    model = tmp_path / "model"
+    shutil.copytree(base, model)
+    done = run_mapcli("train", root / "labels.csv", "-m", model, "--max-escape", "0", "-q")
+    assert done.returncode == 0, done.stderr
+    entry = read_model(model).classifier
+    assert entry is not None and entry.max_escape == 0.0
+    line = entry.threshold
+    log = root / "rep_01.mcap"
+    by_model = _assess(model, log)
+    assert by_model["threshold"] == pytest.approx(line)
+    assert by_model["threshold_from"] == "model"
+    assert by_model["verdict"] == ("pass" if by_model["p_success"] >= line else "fail")
+    forced = _assess(model, log, "--threshold", "0")
+    assert (forced["threshold"], forced["threshold_from"], forced["verdict"]) == (
+        0.0, "--threshold", "pass")
+    info = run_mapcli("info", model)
+    assert f"pass line p(success) >= {line:.3g}" in info.stdout
+    assert "held-out escape rate <= 0.0%" in info.stdout
+
+
+def test_max_escape_out_of_range_is_an_option_error(toy_model, tmp_path):
+    from helpers.cli import run_mapcli
+
+    root, model = toy_model
+    done = run_mapcli("train", root / "labels.csv", "-m", model, "--max-escape", "1.5")
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1 and "--max-escape" in done.stderr
+    assert "Traceback" not in done.stderr
+
+
+def test_train_reports_its_choice_and_info_shows_it(toy_model, tmp_path):
+    import shutil
+
+    from helpers.cli import run_mapcli
+
+    root, base = toy_model
+    model = tmp_path / "model"
+    shutil.copytree(base, model)
+    done = run_mapcli("train", root / "labels.csv", "-m", model)
+    assert done.returncode == 0, done.stderr
+    assert "features chosen by 5-fold CV accuracy" in done.stdout
+    for kind in ("residual", "bhattacharyya", "predictive"):
+        assert kind in done.stdout
+    forced = run_mapcli("train", root / "labels.csv", "-m", model, "--features", "paper")
+    assert forced.returncode == 0, forced.stderr
+    assert "features paper" in forced.stdout
+    assert "(paper " in forced.stdout   # the only candidate
+    assert _assess(model, root / "rep_02.mcap")["feature_kind"] == "paper"

@@ -31,7 +31,7 @@ from mapcli.ingest import IngestSettings, ingest
 from mapcli.labels import FAILURE, SUCCESS, LabelledLog, read_labels
 from mapcli.metrics import verdict_stats
 from mapcli.station import fit_demo, load_assessor, train
-from mapcli.validation import station_feature_kind, stratified_folds
+from mapcli.validation import station_feature_kinds, stratified_folds
 
 SETTINGS = IngestSettings(samples=40)  # small runs: the fits take a moment, not minutes
 
@@ -87,25 +87,39 @@ def test_mapcli_loo_row_is_fit_demo_train_and_assess(held, task_dir, featurized,
     model = tmp_path / "model"
     fit_demo(model, dataset / "demo.mcap", settings=SETTINGS, jobs=1)
     summary = train(model, [r for i, r in enumerate(rows) if i != held], jobs=1)
-    assert summary.feature_kind == station_feature_kind()
+    assert summary.feature_kind in station_feature_kinds()   # train's own choice
     station = load_assessor(model).assess(rows[held].path, jobs=1)
 
     p = held_out(featurized[0], STATION, "loo")
     assert p[held] == pytest.approx(station.p_success, rel=1e-9, abs=1e-300)
     assert ("pass" if p[held] >= 0.5 else "fail") == station.verdict
-    assert np.allclose(featurized[0].features[station_feature_kind()][held],
+    assert np.allclose(featurized[0].features[summary.feature_kind][held],
                        station.features, rtol=1e-9)
     score = next(s for s in evaluate(featurized[:1], protocols=("loo",), methods=(STATION,)))
     assert score.p_success[held] == p[held]
     assert score.labels[held] == rows[held].label
 
 
-def test_train_uses_the_station_kind_when_not_told(task_dir, tmp_path):
+def test_train_chooses_among_the_station_kinds_and_records_it(task_dir, tmp_path):
+    from mapcli.decision import CANDIDATE_KINDS
+    from mapcli.features import DEFAULT_FEATURE_KIND
+    from mapcli.model_store import read_model
+
+    assert station_feature_kinds() == CANDIDATE_KINDS
+    assert CANDIDATE_KINDS[0] == DEFAULT_FEATURE_KIND   # the preferred kind comes first
+    assert station_feature_kinds("paper") == ("paper",)
     dataset = task_dir / "dataset2"
     model = tmp_path / "model"
     fit_demo(model, dataset / "demo.mcap", settings=SETTINGS, jobs=1)
     examples = [LabelledLog(r.path, r.label) for r in read_labels(dataset / "labels.csv")]
-    assert train(model, examples, jobs=1).feature_kind == station_feature_kind()
+    summary = train(model, examples, jobs=1)
+    assert summary.choice is not None and summary.feature_kind == summary.choice.kind
+    assert set(summary.choice.candidates) == set(CANDIDATE_KINDS)
+    recorded = read_model(model).classifier
+    assert recorded is not None and recorded.feature_choice is not None
+    assert recorded.feature_choice["kind"] == summary.feature_kind
+    assert recorded.feature_choice["cv_accuracy"] == pytest.approx(summary.choice.accuracy)
+    assert recorded.threshold == 0.5 and recorded.max_escape is None
 
 
 # --- protocols and baselines -------------------------------------------------------------
