@@ -309,7 +309,8 @@ def train(
     demo: Annotated[str, typer.Option(
         metavar="NAME", help="Demo the features are computed against.")] = "default",
     features: Annotated[str | None, typer.Option(
-        metavar="KIND", help="Feature kind: paper, bhattacharyya or predictive.")] = None,
+        metavar="KIND",
+        help="Feature kind: paper, bhattacharyya, predictive, residual or band.")] = None,
     jobs: Jobs = None,
     recover: Recover = False,
     report: ReportDir = None,

@@ -24,7 +24,11 @@ pooled over a protocol's datasets (:class:`Summary`).
 Every run's GPs are fitted once (on the demo's live axes, as ``train`` does); all
 feature kinds come from the same fits, and the features are cached on disk per
 (log sha256, demo sha256, settings, mapcli version, feature modules) so that
-comparing kinds or protocols does not refit.
+comparing kinds or protocols does not refit. The ``band`` kind learns from the
+training successes, so what is cached for it is each run's residual and predictive
+variance (N, n_axes), and every split (fold, leave-one-out, demos) refits the band on
+its own training successes (:func:`mapcli.band.band_predict`): training rows by the
+leave-one-success-out rule, held-out rows against the whole training band.
 """
 
 from __future__ import annotations
@@ -42,10 +46,11 @@ import numpy as np
 
 from mapcli import __version__, validation
 from mapcli.alignment import align_run
+from mapcli.band import band_predict, residuals, stack
 from mapcli.baselines import DtwNearestNeighbour, EnvelopeCheck, MajorityClass, trivial_features
 from mapcli.demos import Demo, check_sensor
 from mapcli.errors import LabelsError, UsageError, naming
-from mapcli.features import FEATURE_KINDS, similarity_features
+from mapcli.features import FEATURE_KINDS, LABEL_FREE_KINDS, similarity_features
 from mapcli.ingest import IngestSettings, ingest, prepare_run
 from mapcli.labels import SUCCESS, read_labels
 from mapcli.metrics import VerdictStats, verdict_stats
@@ -110,12 +115,17 @@ class FeaturizedDataset:
     """A dataset with what every method needs of each reproduction."""
 
     dataset: Dataset
-    features: dict[str, np.ndarray]  # kind -> (n_runs, n_axes), against the dataset's demo
+    features: dict[str, np.ndarray]  # label-free kind -> (n_runs, n_axes), against its demo
     wrenches: np.ndarray             # (n_runs, N, 6), aligned to the dataset's demo
     labels: tuple[str, ...]
     durations: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (n_runs,) s, as logged
     peaks: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))  # (n_runs, n_axes)
     axes: tuple[str, ...] = ()       # the demo's live (modelled) axes
+    residuals: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))
+    """(n_runs, N, n_axes) wrench less the demo GP's mean at the run's inputs (``band``)."""
+    residual_var: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))
+    """(n_runs, N, n_axes) the demo's predictive variance there: the ``band`` kind's
+    features depend on the training split, so these are kept, not features."""
 
 
 _NOT_IN_FEATURES = ("cli.py", "__main__.py", "tables.py", "pictures.py", "metrics.py", "sim")
@@ -169,8 +179,9 @@ def featurize(dataset: Dataset, *, settings: IngestSettings = IngestSettings(),
                                      axes=live_axes(demo_run.wrench))
     demo = Demo("default", demo_run, demo_model, settings, "")
     demo_sha = _file_sha(dataset.demo_path)
-    rows: dict[str, list[np.ndarray]] = {kind: [] for kind in (*FEATURE_KINDS, "wrench",
-                                                               "duration", "peak")}
+    rows: dict[str, list[np.ndarray]] = {kind: [] for kind in (*LABEL_FREE_KINDS, "wrench",
+                                                               "duration", "peak", "band_r",
+                                                               "band_v")}
     for log in dataset.logs:
         entry = None
         cache_file = None
@@ -192,10 +203,12 @@ def featurize(dataset: Dataset, *, settings: IngestSettings = IngestSettings(),
         if progress is not None:
             progress()
     columns = list(axis_columns(demo.axes))
-    return FeaturizedDataset(dataset, {k: np.vstack(rows[k]) for k in FEATURE_KINDS},
+    return FeaturizedDataset(dataset, {k: np.vstack(rows[k]) for k in LABEL_FREE_KINDS},
                              np.stack(rows["wrench"]), dataset.labels,
                              durations=np.array([float(d) for d in rows["duration"]]),
-                             peaks=np.vstack(rows["peak"])[:, columns], axes=demo.axes)
+                             peaks=np.vstack(rows["peak"])[:, columns], axes=demo.axes,
+                             residuals=np.stack(rows["band_r"]),
+                             residual_var=np.stack(rows["band_v"]))
 
 
 def _raw_and_aligned(log: Path, demo: Demo) -> tuple[Run, Run]:
@@ -215,13 +228,15 @@ def _duration(raw: Run) -> float:
 
 
 def _features_of(demo: Demo, raw: Run, run: Run, jobs: int | None) -> dict[str, np.ndarray]:
-    """The cache entry of one run: every feature kind (n_axes,) as
-    :func:`mapcli.demos.run_features` computes them, the aligned wrench (N, 6), the
-    logged duration () and peak |wrench| (6,) of the unaligned run."""
+    """The cache entry of one run: every label-free feature kind (n_axes,) as
+    :func:`mapcli.demos.run_features` computes them, the ``band`` kind's residual and
+    predictive variance (N, n_axes) (:func:`mapcli.band.residuals`), the aligned wrench
+    (N, 6), the logged duration () and peak |wrench| (6,) of the unaligned run."""
     check_sensor(demo, run)
     model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench,
                             demo.model.scaling, jobs=jobs, axes=demo.axes)
-    out = {kind: similarity_features(demo.model, model, kind) for kind in FEATURE_KINDS}
+    out = {kind: similarity_features(demo.model, model, kind) for kind in LABEL_FREE_KINDS}
+    out["band_r"], out["band_v"] = residuals(demo.model, run)
     out["wrench"] = run.wrench
     out["duration"] = np.array(_duration(raw))
     out["peak"] = np.max(np.abs(raw.wrench), axis=0)
@@ -288,12 +303,22 @@ def _majority_predict(train_x: np.ndarray, train_y: Sequence[str],
     return MajorityClass.fit(train_y).predict(len(test_x))
 
 
+def _kind(method: str) -> str:
+    """The feature kind a row stands for: the station's for ``mapcli``, else the method."""
+    return station_feature_kind() if method == STATION else method
+
+
 def _inputs(data: FeaturizedDataset, method: str) -> np.ndarray:
-    """What ``method`` is trained on and applied to, one row per run. (n, ...)"""
-    if method == STATION:
-        return data.features[station_feature_kind()]
-    if method in FEATURE_KINDS:
-        return data.features[method]
+    """What ``method`` is trained on and applied to, one row per run. (n, ...)
+
+    ``band`` (and ``mapcli`` when the station uses it): the runs' residuals and
+    variances, (n, N, 2 n_axes) (:func:`mapcli.band.stack`), from which each split
+    fits its own band (:func:`mapcli.band.band_predict`)."""
+    kind = _kind(method)
+    if kind == "band":
+        return stack(data.residuals, data.residual_var)
+    if kind in LABEL_FREE_KINDS:
+        return data.features[kind]
     if method == "trivial":
         return trivial_features(data.durations, data.peaks)
     if method in ("envelope", "dtw_1nn", "majority"):
@@ -307,6 +332,8 @@ def _predictor(method: str) -> Predict:
         return functools.partial(_baseline_predict, method)
     if method == "majority":
         return _majority_predict
+    if _kind(method) == "band":
+        return band_predict  # the band refitted on each split's training successes
     return nb_predict  # mapcli, the feature kinds and trivial: the station's classifier
 
 

@@ -1,6 +1,6 @@
 """Similarity features between a demonstration's and a run's wrench GPs (seed eqs. 5-6).
 
-Three kinds, one value per modelled wrench axis k: all six of
+The kinds, one value per modelled wrench axis k: all six of
 :data:`~mapcli.model.axes.AXES`, or the demo's live axes when some are constant
 in the demo (a 3-axis force sensor: ``fx fy fz``); the sums below run over the
 modelled axes only.
@@ -68,6 +68,12 @@ modelled axes only.
     benchmarks/research_features.py): states (stratified 5-fold) 84.5 %, LOO
     85.6 %, demos 55.8 %, against 78.8 / 78.9 / 65.0 % for ``bhattacharyya``.
 
+``band``
+    The ``residual`` kind's residual, standardised by the spread of the TRAINING
+    SUCCESSES' residuals step by step rather than by the demo's power; see
+    :mod:`mapcli.band` (it needs the labels, so :func:`similarity_features` does not
+    compute it).
+
 All log-determinants come from Cholesky factors (:func:`log_det`), so nothing
 over- or underflows at N = 200 and beyond, and the features are computed from
 ``ln BC`` directly rather than from ``h``.
@@ -84,8 +90,12 @@ from mapcli.errors import FitError, UnknownFeatureKind
 from mapcli.model.gp import WrenchModel
 from mapcli.model.numerics import cholesky, log_det, single_threaded_blas
 
-FEATURE_KINDS: tuple[str, ...] = ("paper", "bhattacharyya", "predictive", "residual")
-"""Feature kinds :func:`similarity_features` computes."""
+LABEL_FREE_KINDS: tuple[str, ...] = ("paper", "bhattacharyya", "predictive", "residual")
+"""Feature kinds :func:`similarity_features` computes: a run against the demo alone."""
+
+FEATURE_KINDS: tuple[str, ...] = (*LABEL_FREE_KINDS, "band")
+"""Every feature kind ``train`` and ``evaluate`` know. ``band`` (:mod:`mapcli.band`) also
+needs the training successes, so it is computed there, not by :func:`similarity_features`."""
 
 DEFAULT_FEATURE_KIND = "bhattacharyya"
 """What ``train`` uses without ``--features`` (via :func:`mapcli.validation.station_feature_kind`);
@@ -97,14 +107,14 @@ PREDICTIVE_JITTER = 1.0
 _PREDICTIVE_FLOOR = 1e-10  # eps_k >= this times theta0^demo + theta0^rep
 
 
-def check_feature_kind(kind: str) -> str:
-    """``kind`` if it is one of :data:`FEATURE_KINDS`.
+def check_feature_kind(kind: str, known: tuple[str, ...] = FEATURE_KINDS) -> str:
+    """``kind`` if it is one of ``known`` (:data:`FEATURE_KINDS`).
 
     Raises:
         UnknownFeatureKind: any other kind.
     """
-    if kind not in FEATURE_KINDS:
-        raise UnknownFeatureKind(kind, FEATURE_KINDS)
+    if kind not in known:
+        raise UnknownFeatureKind(kind, known)
     return kind
 
 
@@ -160,7 +170,7 @@ def similarity_features(demo: WrenchModel, run: WrenchModel, kind: str) -> np.nd
         demo: the demonstration's wrench model.
         run: the run's wrench model, DTW-aligned onto the demo's N steps, of the
             same axes (:attr:`~mapcli.model.gp.WrenchModel.axis_names`).
-        kind: one of :data:`FEATURE_KINDS` (see the module notes).
+        kind: one of :data:`LABEL_FREE_KINDS` (see the module notes).
 
     Returns:
         ndarray of shape (n_axes,), in ``demo.axis_names`` order (all six
@@ -169,10 +179,10 @@ def similarity_features(demo: WrenchModel, run: WrenchModel, kind: str) -> np.nd
         posteriors for ``predictive``.
 
     Raises:
-        UnknownFeatureKind: unknown ``kind``.
+        UnknownFeatureKind: unknown ``kind``, or ``band`` (which needs a band).
         FitError: the two models have different numbers of steps or different axes.
     """
-    check_feature_kind(kind)
+    check_feature_kind(kind, LABEL_FREE_KINDS)
     if demo.n_steps != run.n_steps:
         raise FitError(f"the run has {run.n_steps} time steps and the demonstration "
                        f"{demo.n_steps}; align the run onto the demonstration with DTW first")

@@ -183,7 +183,8 @@ def assessment_view(assessor: Any, assessment: Any, *, threshold: float,
     return AssessView(
         assessment=assessment, threshold=threshold,
         run_wrench=wrench[:, list(axis_columns(demo.axes))],
-        band=run_band(demo, run), demo_wrench=np.asarray(demo.model.wrench, dtype=float),
+        band=run_band(demo, run, assessor.success_band),
+        demo_wrench=np.asarray(demo.model.wrench, dtype=float),
         training=training if training is not None else training_set(assessor.model_dir),
         votes=axis_votes(assessor.classifier, assessment.features),
         dtw_mean_cost_m=float(cost) if cost is not None else None)

@@ -50,6 +50,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mapcli.band import SuccessBand
+from mapcli.errors import FitError
 from mapcli.model.axes import AXES
 from mapcli.model.gp import WrenchModel
 from mapcli.model.kernel import embed_inputs
@@ -149,14 +151,20 @@ class Reason:
 
 
 def judging_band(model: WrenchModel, t: np.ndarray, position: np.ndarray,
-                 orientation: np.ndarray) -> Band:
-    """The band a run is judged against: the demo GP's predictive at the run's inputs.
+                 orientation: np.ndarray, success: SuccessBand | None = None) -> Band:
+    """The band a run is judged against: the demo GP's predictive at the run's inputs,
+    shifted and widened by the training successes' residual band when there is one.
+
+    With ``success`` (:class:`~mapcli.band.SuccessBand`, ``m`` and ``V`` per step and
+    axis): ``mean = mu + m`` and ``sd = sqrt(V + v_pred)``, the band the ``band``
+    feature standardises by; without: ``mean = mu``, ``sd = sqrt(v_pred)``.
 
     Args:
         model: the demo's fitted :class:`~mapcli.model.gp.WrenchModel`.
         t: ndarray of shape (N,), the run's time steps, seconds (aligned onto the demo).
         position: ndarray of shape (N, 3), the run's goal-relative position, metres.
         orientation: ndarray of shape (N, 4), the run's goal-relative quaternions.
+        success: the success band, (N, n_axes) on the model's axes, or None.
 
     Returns:
         A :class:`Band` on the model's axes, floored at :data:`REASON_FLOOR_SHARE` of
@@ -169,6 +177,12 @@ def judging_band(model: WrenchModel, t: np.ndarray, position: np.ndarray,
     with single_threaded_blas():  # reproducible bits, as everywhere else
         for k in range(len(model.axes)):
             mean[:, k], sd[:, k] = model.predict(inputs, k, return_std=True, noise=True)
+    if success is not None:
+        if success.mean.shape != mean.shape:
+            raise FitError(f"a success band of shape {success.mean.shape} cannot judge a run "
+                           f"of shape {mean.shape} (steps, axes); retrain against this demo")
+        mean = mean + success.mean
+        sd = np.sqrt(success.var + sd ** 2)
     floor = REASON_FLOOR_SHARE * np.ptp(np.asarray(model.wrench, dtype=float), axis=0)
     return Band(np.asarray(t, dtype=float), mean, sd, model.axis_names, floor)
 

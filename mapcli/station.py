@@ -28,10 +28,12 @@ from typing import Any
 import numpy as np
 
 from mapcli import __version__
+from mapcli.band import SuccessBand, band_features, band_predict, fit_band, residuals, stack
 from mapcli.classifier import NaiveBayes
 from mapcli.demos import (
     Demo,
     check_same_axes,
+    check_sensor,
     ignored_axes_warning,
     load_demo,
     run_features,
@@ -70,8 +72,10 @@ from mapcli.reasons import Band, Reason, find_reasons, judging_band
 from mapcli.runs import Run, load_run, run_to_bytes
 from mapcli.validation import (
     ASSESS_THRESHOLD,
+    Predict,
     confusion,
-    leave_one_out,
+    cross_validate,
+    nb_predict,
     station_classifier,
     station_feature_kind,
 )
@@ -156,6 +160,71 @@ def _check_name(name: str) -> None:
 
 
 
+# --- features of a kind (label-free kinds and the success band) ----------------
+
+
+def run_inputs(demo: Demo, run: Run, kind: str, *, jobs: int | None = None) -> np.ndarray:
+    """What ``train`` keeps of one run (aligned to ``demo``) for ``kind``: its features
+    (n_axes,) for a label-free kind (:func:`~mapcli.demos.run_features`), for ``band``
+    its residual and predictive variance side by side (N, 2 n_axes)
+    (:func:`mapcli.band.residuals`, :func:`mapcli.band.stack`; no run GP is fitted).
+
+    Raises:
+        SensorFaultError: an axis live in the demo is constant in the run.
+    """
+    if kind != "band":
+        return run_features(demo, run, kind, jobs=jobs)
+    check_sensor(demo, run)
+    r, v = residuals(demo.model, run)
+    return stack(r, v)
+
+
+@dataclass(frozen=True)
+class KindFeatures:
+    """The training set seen through one feature kind.
+
+    Attributes:
+        kind: the feature kind.
+        features: ndarray of shape (n, n_axes), the classifier's training rows.
+        inputs: ndarray of shape (n, ...), what a cross-validation splits (the rows of
+            :func:`run_inputs`), with ``predict`` the honest held-out prediction from
+            them: for ``band`` each split refits the band on its training successes.
+        predict: a :data:`~mapcli.validation.Predict` over ``inputs``.
+        band: the success band of all the training successes (``band`` only).
+    """
+
+    kind: str
+    features: np.ndarray
+    inputs: np.ndarray
+    predict: Predict
+    band: SuccessBand | None = None
+
+
+def kind_features(kind: str, inputs: Sequence[np.ndarray], labels: Sequence[str]
+                  ) -> KindFeatures:
+    """``train``'s features for ``kind`` from each run's :func:`run_inputs`; for ``band``
+    the training rows by the leave-one-success-out rule
+    (:func:`mapcli.band.training_band_features`).
+
+    Raises:
+        UsageError: ``band`` with runs of demos of different step counts (one band
+            cannot follow them step by step).
+    """
+    from mapcli.band import training_band_features
+
+    if len({row.shape for row in inputs}) > 1:
+        raise UsageError("the band feature compares runs step by step, but the training "
+                         "runs' demos have different numbers of time steps",
+                         hint="train on runs of one demo, or choose other --features")
+    x = np.stack(inputs)
+    if kind != "band":
+        return KindFeatures(kind, x, x, nb_predict)
+    half = x.shape[-1] // 2
+    r, v = x[..., :half], x[..., half:]
+    band = fit_band(r[[label == SUCCESS for label in labels]])
+    return KindFeatures(kind, training_band_features(r, v, labels), x, band_predict, band)
+
+
 # --- training -----------------------------------------------------------------
 
 
@@ -212,16 +281,17 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                 check_same_axes(demos, snapshot.path)
             with naming(example.path):
                 run = prepare_run(example.path, demos[name], recover=recover)
-                rows.append(run_features(demos[name], run, kind, jobs=jobs))
+                rows.append(run_inputs(demos[name], run, kind, jobs=jobs))
             logs.append({"path": _display_path(example.path), "label": example.label, "demo": name,
                          "sha256": run.meta.source.sha256})
             if progress is not None:
                 progress(example)
         labels = [example.label for example in examples]
-        features = np.vstack(rows)
         axes = next(iter(demos.values())).axes
+        seen = kind_features(kind, rows, labels)
+        features = seen.features
         nb = station_classifier(features, labels)
-        loo = leave_one_out(features, labels)
+        loo = cross_validate(seen.inputs, labels, None, seen.predict)  # leave-one-out
         train_p = nb.p_success(features)
         classifier_payload = {
             "naive_bayes": nb.to_dict(),
@@ -232,6 +302,8 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
             "logs": logs,
             "loo_p_success": loo.tolist(),
         }
+        if seen.band is not None:
+            classifier_payload["band"] = seen.band.to_dict()
         files = dict(snapshot.files)
         files[CLASSIFIER_FILE] = dump_joblib(classifier_payload)
         now = utc_now()
@@ -313,14 +385,15 @@ class Assessor:
     demo: Demo
     classifier: NaiveBayes
     feature_kind: str
+    success_band: SuccessBand | None = None  # the training successes' band (``band`` kind)
 
     def assess(self, path: str | Path, *, threshold: float = ASSESS_THRESHOLD,
                jobs: int | None = None, recover: bool = False) -> Assessment:
         started = time.perf_counter()
         with naming(path):
             run = prepare_run(path, self.demo, recover=recover)
-            features = run_features(self.demo, run, self.feature_kind, jobs=jobs)
-            reasons = run_reasons(self.demo, run)
+            features = assess_features(self, run, jobs=jobs)
+            reasons = run_reasons(self.demo, run, self.success_band)
         p = float(self.classifier.p_success(features[None, :])[0])
         warnings = list(run.warnings)
         if run.meta.recovered:
@@ -336,15 +409,27 @@ class Assessor:
             axes=self.demo.axes, reasons=reasons, run=run)
 
 
-def run_band(demo: Demo, run: Run) -> Band:
-    """The band ``run`` (aligned to ``demo``) is judged against (:func:`judging_band`)."""
-    return judging_band(demo.model, run.t, run.position, run.orientation)
+def assess_features(assessor: Assessor, run: Run, *, jobs: int | None = None) -> np.ndarray:
+    """The (n_axes,) features of ``run`` (aligned to the assessor's demo) for its
+    classifier: for ``band``, against the band of all the training successes."""
+    inputs = run_inputs(assessor.demo, run, assessor.feature_kind, jobs=jobs)
+    if assessor.success_band is None or assessor.feature_kind != "band":
+        return inputs
+    half = inputs.shape[-1] // 2
+    return band_features(assessor.success_band, inputs[:, :half], inputs[:, half:])
 
 
-def run_reasons(demo: Demo, run: Run) -> tuple[Reason, ...]:
+def run_band(demo: Demo, run: Run, success: SuccessBand | None = None) -> Band:
+    """The band ``run`` (aligned to ``demo``) is judged against (:func:`judging_band`):
+    with the model's success band when it has one."""
+    return judging_band(demo.model, run.t, run.position, run.orientation, success)
+
+
+def run_reasons(demo: Demo, run: Run, success: SuccessBand | None = None
+                ) -> tuple[Reason, ...]:
     """Where ``run`` (aligned to ``demo``) left its band, most severe first."""
     wrench = np.asarray(run.wrench)[:, list(axis_columns(demo.axes))]
-    return find_reasons(run_band(demo, run), wrench)
+    return find_reasons(run_band(demo, run, success), wrench)
 
 
 def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor:
@@ -395,7 +480,26 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
         raise ModelError(f"the classifier was trained on wrench axes {' '.join(axes)} but demo "
                          f"{name!r} models {' '.join(loaded.axes)}", path=snapshot.path,
                          hint="assess against a demo with the same axes, or retrain")
-    return Assessor(Path(model_dir), loaded, classifier, kind)
+    band = _success_band(payload, snapshot.path) if kind == "band" else None
+    if band is not None and band.mean.shape != (loaded.model.n_steps, len(axes)):
+        raise ModelError(f"the success band covers {band.mean.shape[0]} steps of "
+                         f"{band.mean.shape[1]} axes but demo {name!r} has "
+                         f"{loaded.model.n_steps} steps of {len(axes)}", path=snapshot.path,
+                         hint=retrain)
+    return Assessor(Path(model_dir), loaded, classifier, kind, band)
+
+
+def _success_band(payload: Any, model_dir: Path) -> SuccessBand:
+    """The ``band`` classifier's success band, checked (shapes, finite, var >= 0)."""
+    retrain = "retrain: run `mapcli train` again"
+    if not isinstance(payload, dict) or not isinstance(payload.get("band"), dict):
+        raise ModelError("the classifier was trained on band features but classifier.joblib "
+                         "holds no success band", path=model_dir, hint=retrain)
+    try:
+        return SuccessBand.from_dict(payload["band"])
+    except ModelError:
+        raise ModelError("the success band in classifier.joblib is damaged (wrong shapes or "
+                         "values)", path=model_dir, hint=retrain) from None
 
 
 # A batch of at least this many logs is spread over worker processes (one per job); for

@@ -26,7 +26,7 @@ from mapcli.evaluation import (
     mcnemar_p,
     method_names,
 )
-from mapcli.features import FEATURE_KINDS
+from mapcli.features import FEATURE_KINDS, LABEL_FREE_KINDS
 from mapcli.ingest import IngestSettings, ingest
 from mapcli.labels import FAILURE, SUCCESS, LabelledLog, read_labels
 from mapcli.metrics import verdict_stats
@@ -157,8 +157,10 @@ def test_cached_features_are_the_fitted_ones(task_dir, featurized, tmp_path):
     cached = featurize(load_dataset(task_dir / "dataset1"), settings=SETTINGS, jobs=1,
                        cache=tmp_path)
     for got in (again, cached):
-        for kind in FEATURE_KINDS:
+        for kind in LABEL_FREE_KINDS:
             assert np.allclose(got.features[kind], featurized[0].features[kind], rtol=1e-9)
+        assert np.allclose(got.residuals, featurized[0].residuals, rtol=1e-9, atol=1e-12)
+        assert np.allclose(got.residual_var, featurized[0].residual_var, rtol=1e-9)
     assert np.array_equal(cached.durations, again.durations)
     assert np.array_equal(cached.peaks, again.peaks)
 
