@@ -1,10 +1,14 @@
 """Choose the reasons' threshold z and min_steps on the tuning logs (not a benchmark).
 
     python benchmarks/tune_reasons.py /work/tune_seed1   # made by `mapcli simulate --seed 1`
+    python benchmarks/tune_reasons.py /work/tune_seed1 --success-band
 
 For every dataset folder (demo.mcap + labels.csv) the demo's GPs are fitted as
 ``fit-demo`` does, every labelled run is ingested and aligned to it as ``assess``
-does, and its band comes from :func:`mapcli.reasons.judging_band`. Prints, per
+does, and its band comes from :func:`mapcli.reasons.judging_band`: the demo's alone, or
+with ``--success-band`` the demo's with the band of the dataset's training successes
+(:mod:`mapcli.band`), the run judged held out of it (a success is judged against the
+band of the other successes, a failure against the band of all). Prints, per
 (z, min_steps) at the default floor and then per floor share at z = 3, the share of
 successes and of failures with at least one reason, and how well the largest
 ``|z|`` of a run ranks failures above successes (AUC).
@@ -19,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mapcli.band import fit_band, residuals
 from mapcli.ingest import IngestSettings, ingest
 from mapcli.labels import SUCCESS, read_labels
 from mapcli.model.axes import axis_columns, live_axes
@@ -27,9 +32,10 @@ from mapcli.model.kernel import InputScaling
 from mapcli.reasons import REASON_FLOOR_SHARE, Band, find_reasons, judging_band
 
 
-def collect(root: Path) -> list[tuple[bool, Band, np.ndarray, np.ndarray]]:
+def collect(root: Path, success_band: bool = False
+            ) -> list[tuple[bool, Band, np.ndarray, np.ndarray]]:
     """(success, band, run wrench (N, n_axes), demo's range per axis (n_axes,)) per run."""
-    out = []
+    out: list[tuple[bool, Band, np.ndarray, np.ndarray]] = []
     for labels in sorted(root.glob("*/*/labels.csv")):
         folder = labels.parent
         settings = IngestSettings()
@@ -37,12 +43,19 @@ def collect(root: Path) -> list[tuple[bool, Band, np.ndarray, np.ndarray]]:
         live = live_axes(demo.wrench)
         model = WrenchModel.fit(demo.t, demo.position, demo.orientation, demo.wrench,
                                 InputScaling.from_demo(demo.t, demo.position), axes=live)
-        for example in read_labels(labels):
-            run = ingest(example.path, settings, align_to=demo)
-            band = judging_band(model, run.t, run.position, run.orientation)
+        examples = read_labels(labels)
+        runs = [ingest(example.path, settings, align_to=demo) for example in examples]
+        good = np.array([example.label == SUCCESS for example in examples])
+        r = np.stack([residuals(model, run)[0] for run in runs]) if success_band else None
+        for i, run in enumerate(runs):
+            learned = None
+            if r is not None:
+                pool = good.copy()
+                pool[i] = False  # the run judged is never in its own band
+                learned = fit_band(r[pool])
+            band = judging_band(model, run.t, run.position, run.orientation, learned)
             wrench = np.asarray(run.wrench)[:, list(axis_columns(live))]
-            out.append((example.label == SUCCESS, band, wrench,
-                        np.ptp(model.wrench, axis=0)))
+            out.append((bool(good[i]), band, wrench, np.ptp(model.wrench, axis=0)))
         print(f"{folder}: {len(out)} runs so far", file=sys.stderr)
     return out
 
@@ -57,8 +70,8 @@ def rates(runs: list[tuple[bool, Band, np.ndarray, np.ndarray]], z: float, min_s
     return float(has[success].mean()), float(has[~success].mean())
 
 
-def main(root: str) -> None:
-    runs = collect(Path(root))
+def main(root: str, success_band: bool = False) -> None:
+    runs = collect(Path(root), success_band)
     success = np.array([s for s, *_ in runs])
     print(f"{len(runs)} runs: {success.sum()} successes, {(~success).sum()} failures")
     peak = np.array([np.abs(b.z(w)).max() for _, b, w, _ in runs])
@@ -82,4 +95,4 @@ def main(root: str) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1])
+    main(sys.argv[1], "--success-band" in sys.argv[2:])
