@@ -1,13 +1,15 @@
 """Why a run looks the way it does: the axes and time spans where it left the success band.
 
-The band a run is judged against (:func:`judging_band`) is, today, the demo GP's
+The band a run is judged against (:func:`judging_band`) starts from the demo GP's
 posterior predictive distribution of a new measurement, noise included, at the
 RUN's own goal-relative inputs (the run DTW-aligned onto the demo's time steps):
-per axis k, ``mean_k(x) = K_*^T K^-1 w_k`` and ``sd_k(x) = sqrt(var f_k(x) +
-sigma2_k)`` (:meth:`~mapcli.model.gp.WrenchModel.predict` with ``noise=True``).
-It follows the pose, not the clock: where the run is, the demo says what force
-to expect there. Every caller goes through :func:`judging_band`, so a band learned
-from the training successes can replace it in one place.
+per axis k, ``mu_k(x) = K_*^T K^-1 w_k`` and ``v_k(x) = var f_k(x) + sigma2_k``
+(:meth:`~mapcli.model.gp.WrenchModel.predict` with ``noise=True``). It follows the
+pose, not the clock: where the run is, the demo says what force to expect there.
+A model trained on ``band`` features carries the training successes' residual band
+(:class:`~mapcli.band.SuccessBand`, ``m`` and ``V`` per step and axis) and then the
+band is ``mean = mu + m``, ``sd = sqrt(V + v)``: how good runs actually strayed from
+the demo; any other model: ``mean = mu``, ``sd = sqrt(v)``.
 
 :func:`find_reasons` turns a band and the run's measured wrench into
 :class:`Reason` records: per axis, the stretches of steps where the standardised
@@ -25,21 +27,28 @@ always had) keeps sensor-noise-sized offsets in a tight band (no contact) quiet.
 The defaults (``z = 3``, ``min_steps = 3``) were measured on the tuning logs only
 (``mapcli simulate --seed 1``: 210 labelled runs in 11 datasets, each judged
 against its own dataset's demo; ``python benchmarks/tune_reasons.py
-/work/tune_seed1``), never on the sample logs:
+/work/tune_seed1 [--success-band]``), never on the sample logs. With the success
+band (each run judged against the band of its dataset's OTHER successes, as a
+held-out run is):
+
+    successes with >= 1 reason: 12 %     failures with >= 1 reason: 83 %
+
+(the largest ``|z|`` of a run ranks failures above successes with AUC 0.90; over
+z 2-6 and min_steps 1-20, z 3 / 3 steps has the largest gap; z 4 / 3 steps gives
+3 % vs 73 %, z 2 / 3 steps 56 % vs 94 %; raising the floor only hides failures).
+With the demo's band alone:
 
     successes with >= 1 reason: 100 %    failures with >= 1 reason: 98 %
 
-Today's band does NOT separate good runs from bad ones: the successes of the
+The demo's band alone does NOT separate good runs from bad ones: the successes of the
 tuning logs leave a one-demo band as often and as far as the failures do (the
 largest ``|z|`` per run ranks failures above successes with AUC 0.49; the best
 point of a grid over z 2-8, min_steps 1-20 and a floor of 5-100 % of the demo's
 range was 55 % of successes vs 68 % of failures, at a floor of 75 % of the range
 and 20 steps, which hides every short excursion; z 8 with 20 steps: 55 % vs 57 %).
-What a reason says today is "here the run departs from the demonstration", which
-is what the report draws;
-whether that matters is the classifier's verdict. A band learned from the
-training successes will replace :func:`judging_band` (one place), and the
-threshold must then be re-measured with that script.
+Without a success band, what a reason says is "here the run departs from the
+demonstration"; with one, "here the run left where good runs went". Whether that
+matters is the classifier's verdict.
 
 Nothing here prints.
 """
