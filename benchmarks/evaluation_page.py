@@ -138,10 +138,13 @@ Corpora:
 - **{hiro}**: real robot logs (HIRO_SA_DATA, ODbL; see its section). Reported.
 
 Methods (rows): **`mapcli`** is exactly what `fit-demo` + `train` + `assess` do with their
-shipped defaults (today the `{default}` features, Gaussian Naive Bayes, threshold 0.5;
-`mapcli/validation.py` `station_feature_kind` / `station_classifier`): the row every claim
-is about. `paper`, `bhattacharyya` and `predictive` are the three feature kinds with the
-same classifier ([method.md](method.md)). Baselines (`mapcli/baselines.py`): `envelope` (a
+shipped defaults, including the choice `train` makes by itself: `--features auto` keeps
+the `{default}` features unless 5-fold cross-validation on the training split favours
+another label-free kind by at least 3 runs (`mapcli/decision.py`); Gaussian Naive Bayes;
+pass line 0.5 (`mapcli/validation.py` `station_feature_kinds` / `station_classifier` /
+`station_predict`): the row every claim is about. `paper`, `bhattacharyya`,
+`predictive`, `residual` and `band` are the feature kinds, each forced, with the same
+classifier ([method.md](method.md)). Baselines (`mapcli/baselines.py`): `envelope` (a
 per-step min/max band of the successful training runs' wrench with a margin fitted on the
 training runs), `dtw_1nn` (DTW nearest neighbour on the wrench), `majority` (the training
 split's commoner label; p(success) = its success fraction) and `trivial` (run duration and

@@ -311,7 +311,7 @@ def train(
     features: Annotated[str, typer.Option(
         metavar="KIND", help="auto: keep residual unless 5-fold cross-validation on these "
         "runs clearly favours bhattacharyya or predictive; or force a kind: residual, "
-        "bhattacharyya, predictive, paper (the seed's).")] = "auto",
+        "band, bhattacharyya, predictive, paper (the seed's).")] = "auto",
     max_escape: Annotated[float | None, typer.Option(
         metavar="RATE", callback=fraction,
         help="Set the pass line so that at most RATE of the failed runs pass, held out "

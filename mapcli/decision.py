@@ -141,7 +141,9 @@ def _nb_p(train_x: np.ndarray, train_y: Sequence[str], test_x: np.ndarray) -> np
 
 
 def fit_station_classifier(features: Mapping[str, np.ndarray], labels: Sequence[str], *,
-                           max_escape: float | None = None) -> StationClassifier:
+                           max_escape: float | None = None,
+                           held_out_by: Mapping[str, tuple[np.ndarray, Any]] | None = None
+                           ) -> StationClassifier:
     """Choose the kind, fit Naive Bayes and set the pass line.
 
     Args:
@@ -152,18 +154,22 @@ def fit_station_classifier(features: Mapping[str, np.ndarray], labels: Sequence[
         labels: (n_runs,) ``"success"`` / ``"failure"``.
         max_escape: choose the pass line for at most this held-out (leave-one-out)
             escape rate (:func:`escape_threshold`); None: 0.5.
+        held_out_by: kind -> (inputs (n_runs, ...), predict) for a kind whose features
+            depend on the training split (``band``: each split refits its band); other
+            kinds are cross-validated on their features with Naive Bayes.
     """
     from mapcli.classifier import fit_naive_bayes
     from mapcli.validation import cross_validate
 
     labels = list(labels)
     kinds = list(features)
-    selected = {kind: cross_validate(np.asarray(features[kind]), labels, SELECTION_FOLDS,
-                                     _nb_p, stratified=True) for kind in kinds}
+    how = {k: (held_out_by or {}).get(k, (np.asarray(features[k]), _nb_p)) for k in kinds}
+    selected = {k: cross_validate(how[k][0], labels, SELECTION_FOLDS, how[k][1],
+                                  stratified=True) for k in kinds}
     choice = choose_kind(selected, labels, preferred=kinds[0], margin=AUTO_MARGIN,
                          folds=SELECTION_FOLDS)
-    x = np.asarray(features[choice.kind])
-    loo = cross_validate(x, labels, None, _nb_p)
+    loo = cross_validate(how[choice.kind][0], labels, None, how[choice.kind][1])
     threshold = 0.5 if max_escape is None else escape_threshold(loo, labels, max_escape)
-    return StationClassifier(choice.kind, fit_naive_bayes(x, labels), threshold, max_escape,
-                             choice, loo)
+    return StationClassifier(choice.kind, fit_naive_bayes(np.asarray(features[choice.kind]),
+                                                          labels),
+                             threshold, max_escape, choice, loo)

@@ -28,11 +28,13 @@ from typing import Any
 import numpy as np
 
 from mapcli import __version__
+from mapcli.band import SuccessBand, band_features, band_predict, fit_band, residuals, stack
 from mapcli.classifier import NaiveBayes
 from mapcli.decision import KindChoice
 from mapcli.demos import (
     Demo,
     check_same_axes,
+    check_sensor,
     ignored_axes_warning,
     load_demo,
     run_feature_set,
@@ -71,7 +73,9 @@ from mapcli.pool import can_fork, forked_map
 from mapcli.reasons import Band, Reason, find_reasons, judging_band
 from mapcli.runs import Run, load_run, run_to_bytes
 from mapcli.validation import (
+    Predict,
     confusion,
+    nb_predict,
     station_classifier,
     station_feature_kinds,
 )
@@ -156,6 +160,82 @@ def _check_name(name: str) -> None:
 
 
 
+# --- features of a kind (label-free kinds and the success band) ----------------
+
+
+def run_kind_inputs(demo: Demo, run: Run, kinds: Sequence[str], *,
+                    jobs: int | None = None) -> dict[str, np.ndarray]:
+    """:func:`run_inputs` of several kinds, the label-free ones from one fit of the
+    run's GPs (:func:`~mapcli.demos.run_feature_set`): kind -> inputs, in ``kinds`` order."""
+    free = [k for k in kinds if k != "band"]
+    out = run_feature_set(demo, run, free, jobs=jobs) if free else {}
+    if "band" in kinds:
+        out["band"] = run_inputs(demo, run, "band")
+    return {k: out[k] for k in kinds}
+
+
+def run_inputs(demo: Demo, run: Run, kind: str, *, jobs: int | None = None) -> np.ndarray:
+    """What ``train`` keeps of one run (aligned to ``demo``) for ``kind``: its features
+    (n_axes,) for a label-free kind (:func:`~mapcli.demos.run_features`), for ``band``
+    its residual and predictive variance side by side (N, 2 n_axes)
+    (:func:`mapcli.band.residuals`, :func:`mapcli.band.stack`; no run GP is fitted).
+
+    Raises:
+        SensorFaultError: an axis live in the demo is constant in the run.
+    """
+    if kind != "band":
+        return run_features(demo, run, kind, jobs=jobs)
+    check_sensor(demo, run)
+    r, v = residuals(demo.model, run)
+    return stack(r, v)
+
+
+@dataclass(frozen=True)
+class KindFeatures:
+    """The training set seen through one feature kind.
+
+    Attributes:
+        kind: the feature kind.
+        features: ndarray of shape (n, n_axes), the classifier's training rows.
+        inputs: ndarray of shape (n, ...), what a cross-validation splits (the rows of
+            :func:`run_inputs`), with ``predict`` the honest held-out prediction from
+            them: for ``band`` each split refits the band on its training successes.
+        predict: a :data:`~mapcli.validation.Predict` over ``inputs``.
+        band: the success band of all the training successes (``band`` only).
+    """
+
+    kind: str
+    features: np.ndarray
+    inputs: np.ndarray
+    predict: Predict
+    band: SuccessBand | None = None
+
+
+def kind_features(kind: str, inputs: Sequence[np.ndarray], labels: Sequence[str]
+                  ) -> KindFeatures:
+    """``train``'s features for ``kind`` from each run's :func:`run_inputs`; for ``band``
+    the training rows by the leave-one-success-out rule
+    (:func:`mapcli.band.training_band_features`).
+
+    Raises:
+        UsageError: ``band`` with runs of demos of different step counts (one band
+            cannot follow them step by step).
+    """
+    from mapcli.band import training_band_features
+
+    if len({row.shape for row in inputs}) > 1:
+        raise UsageError("the band feature compares runs step by step, but the training "
+                         "runs' demos have different numbers of time steps",
+                         hint="train on runs of one demo, or choose other --features")
+    x = np.stack(inputs)
+    if kind != "band":
+        return KindFeatures(kind, x, x, nb_predict)
+    half = x.shape[-1] // 2
+    r, v = x[..., :half], x[..., half:]
+    band = fit_band(r[[label == SUCCESS for label in labels]])
+    return KindFeatures(kind, training_band_features(r, v, labels), x, band_predict, band)
+
+
 # --- training -----------------------------------------------------------------
 
 
@@ -193,9 +273,10 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
           progress: Callable[[LabelledLog], None] | None = None) -> TrainSummary:
     """Train the Naive Bayes classifier on labelled reproductions (seed eqs. 7-8).
 
-    ``kind`` None: :func:`~mapcli.validation.station_feature_kind`'s choice; the
-    classifier is :func:`~mapcli.validation.station_classifier` (what ``evaluate``'s
-    ``mapcli`` row measures).
+    ``kind`` None or ``"auto"``: chosen among
+    :func:`~mapcli.validation.station_feature_kinds` by
+    :func:`~mapcli.validation.station_classifier` (what ``evaluate``'s ``mapcli`` row
+    measures); ``max_escape``: the pass line (:func:`mapcli.decision.escape_threshold`).
     """
     kinds = station_feature_kinds(kind)
     check_training_set(examples)
@@ -216,18 +297,20 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                 check_same_axes(demos, snapshot.path)
             with naming(example.path):
                 run = prepare_run(example.path, demos[name], recover=recover)
-                for k, values in run_feature_set(demos[name], run, kinds, jobs=jobs).items():
+                for k, values in run_kind_inputs(demos[name], run, kinds, jobs=jobs).items():
                     rows[k].append(values)
             logs.append({"path": _display_path(example.path), "label": example.label, "demo": name,
                          "sha256": run.meta.source.sha256})
             if progress is not None:
                 progress(example)
         labels = [example.label for example in examples]
-        chosen = station_classifier({k: np.vstack(v) for k, v in rows.items()}, labels,
-                                    max_escape=max_escape)
-        kind = chosen.kind
-        features = np.vstack(rows[kind])
         axes = next(iter(demos.values())).axes
+        seen = {k: kind_features(k, rows[k], labels) for k in kinds}
+        chosen = station_classifier(
+            {k: v.features for k, v in seen.items()}, labels, max_escape=max_escape,
+            held_out_by={k: (v.inputs, v.predict) for k, v in seen.items() if v.band})
+        kind = chosen.kind
+        features = seen[kind].features
         nb = chosen.naive_bayes
         loo = chosen.held_out_p
         train_p = nb.p_success(features)
@@ -243,6 +326,9 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
             "logs": logs,
             "loo_p_success": loo.tolist(),
         }
+        band = seen[kind].band
+        if band is not None:
+            classifier_payload["band"] = band.to_dict()
         files = dict(snapshot.files)
         files[CLASSIFIER_FILE] = dump_joblib(classifier_payload)
         now = utc_now()
@@ -332,6 +418,7 @@ class Assessor:
     classifier: NaiveBayes
     feature_kind: str
     threshold: float = 0.5   # the model's pass line (train, --max-escape)
+    success_band: SuccessBand | None = None  # the training successes' band (``band`` kind)
 
     def assess(self, path: str | Path, *, threshold: float | None = None,
                jobs: int | None = None, recover: bool = False) -> Assessment:
@@ -339,8 +426,8 @@ class Assessor:
         started = time.perf_counter()
         with naming(path):
             run = prepare_run(path, self.demo, recover=recover)
-            features = run_features(self.demo, run, self.feature_kind, jobs=jobs)
-            reasons = run_reasons(self.demo, run)
+            features = assess_features(self, run, jobs=jobs)
+            reasons = run_reasons(self.demo, run, self.success_band)
         p = float(self.classifier.p_success(features[None, :])[0])
         warnings = list(run.warnings)
         if run.meta.recovered:
@@ -359,15 +446,27 @@ class Assessor:
             axes=self.demo.axes, reasons=reasons, run=run)
 
 
-def run_band(demo: Demo, run: Run) -> Band:
-    """The band ``run`` (aligned to ``demo``) is judged against (:func:`judging_band`)."""
-    return judging_band(demo.model, run.t, run.position, run.orientation)
+def assess_features(assessor: Assessor, run: Run, *, jobs: int | None = None) -> np.ndarray:
+    """The (n_axes,) features of ``run`` (aligned to the assessor's demo) for its
+    classifier: for ``band``, against the band of all the training successes."""
+    inputs = run_inputs(assessor.demo, run, assessor.feature_kind, jobs=jobs)
+    if assessor.success_band is None or assessor.feature_kind != "band":
+        return inputs
+    half = inputs.shape[-1] // 2
+    return band_features(assessor.success_band, inputs[:, :half], inputs[:, half:])
 
 
-def run_reasons(demo: Demo, run: Run) -> tuple[Reason, ...]:
+def run_band(demo: Demo, run: Run, success: SuccessBand | None = None) -> Band:
+    """The band ``run`` (aligned to ``demo``) is judged against (:func:`judging_band`):
+    with the model's success band when it has one."""
+    return judging_band(demo.model, run.t, run.position, run.orientation, success)
+
+
+def run_reasons(demo: Demo, run: Run, success: SuccessBand | None = None
+                ) -> tuple[Reason, ...]:
     """Where ``run`` (aligned to ``demo``) left its band, most severe first."""
     wrench = np.asarray(run.wrench)[:, list(axis_columns(demo.axes))]
-    return find_reasons(run_band(demo, run), wrench)
+    return find_reasons(run_band(demo, run, success), wrench)
 
 
 def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor:
@@ -422,7 +521,26 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
     if not 0.0 <= threshold <= 1.0:
         raise ModelError(f"the classifier's pass line {threshold!r} is not a probability",
                          path=snapshot.path, hint=retrain)
-    return Assessor(Path(model_dir), loaded, classifier, kind, threshold)
+    band = _success_band(payload, snapshot.path) if kind == "band" else None
+    if band is not None and band.mean.shape != (loaded.model.n_steps, len(axes)):
+        raise ModelError(f"the success band covers {band.mean.shape[0]} steps of "
+                         f"{band.mean.shape[1]} axes but demo {name!r} has "
+                         f"{loaded.model.n_steps} steps of {len(axes)}", path=snapshot.path,
+                         hint=retrain)
+    return Assessor(Path(model_dir), loaded, classifier, kind, threshold, band)
+
+
+def _success_band(payload: Any, model_dir: Path) -> SuccessBand:
+    """The ``band`` classifier's success band, checked (shapes, finite, var >= 0)."""
+    retrain = "retrain: run `mapcli train` again"
+    if not isinstance(payload, dict) or not isinstance(payload.get("band"), dict):
+        raise ModelError("the classifier was trained on band features but classifier.joblib "
+                         "holds no success band", path=model_dir, hint=retrain)
+    try:
+        return SuccessBand.from_dict(payload["band"])
+    except ModelError:
+        raise ModelError("the success band in classifier.joblib is damaged (wrong shapes or "
+                         "values)", path=model_dir, hint=retrain) from None
 
 
 # A batch of at least this many logs is spread over worker processes (one per job); for

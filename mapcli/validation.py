@@ -11,7 +11,7 @@ so a change to what ``train`` chooses changes that row with it.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -41,12 +41,15 @@ AUTO = "auto"
 
 
 def station_classifier(features: Mapping[str, np.ndarray], labels: Sequence[str], *,
-                       max_escape: float | None = None) -> StationClassifier:
+                       max_escape: float | None = None,
+                       held_out_by: Mapping[str, tuple[np.ndarray, Any]] | None = None
+                       ) -> StationClassifier:
     """The classifier ``train`` fits (:func:`mapcli.decision.fit_station_classifier`):
     ``features`` kind -> (n_runs, n_axes) for :func:`station_feature_kinds`."""
     from mapcli.decision import fit_station_classifier
 
-    return fit_station_classifier(features, labels, max_escape=max_escape)
+    return fit_station_classifier(features, labels, max_escape=max_escape,
+                                  held_out_by=held_out_by)
 
 
 def station_predict(train_x: np.ndarray, train_y: Sequence[str],
