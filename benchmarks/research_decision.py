@@ -33,7 +33,7 @@ from mapcli.evaluation import featurize, load_dataset
 from mapcli.labels import SUCCESS
 from mapcli.metrics import verdict_stats
 from mapcli.validation import folds as loo_folds
-from mapcli.validation import stratified_folds
+from mapcli.validation import station_feature_kinds, station_predict, stratified_folds
 
 LOG_ODDS_LIMIT = 700.0
 """Log-odds are clipped to this magnitude before calibration (exp overflows beyond)."""
@@ -148,6 +148,9 @@ def _from_log_odds(log_odds: np.ndarray) -> np.ndarray:
 def predict(method: str, features: dict[str, np.ndarray], train: np.ndarray,
             test: np.ndarray, labels: list[str], max_escape: float) -> np.ndarray:
     train_y = [labels[i] for i in train]
+    if method == "shipped":  # exactly train's default (mapcli.validation.station_predict)
+        x = np.stack([features[k] for k in station_feature_kinds()], axis=1)
+        return station_predict(x[train], train_y, x[test])
     if method in CANDIDATES:
         return _from_log_odds(_log_odds(features[method][train], train_y,
                                         features[method][test]))
@@ -184,7 +187,7 @@ def main(argv: list[str]) -> int:
     args = parser.parse_args(argv)
     datasets = sorted(args.root.glob("*/dataset*"))
     data = [featurize(load_dataset(d), cache=args.cache) for d in datasets]
-    methods = [*CANDIDATES, "auto", "auto-margin1", "auto-margin2", "auto-margin3",
+    methods = [*CANDIDATES, "shipped", "auto", "auto-margin1", "auto-margin2", "auto-margin3",
                "auto+cal", "auto+temp", "auto+cal+esc"]
     for protocol in ("states", "loo"):
         print(f"== {protocol}")

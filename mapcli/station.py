@@ -288,7 +288,9 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                              hint=f"run `mapcli fit-demo DEMO.mcap -m {directory}` first")
         snapshot = read_model(directory)
         demos: dict[str, Demo] = {}
-        rows: dict[str, list[np.ndarray]] = {k: [] for k in kinds}
+        # The success band is kept for every kind: the reasons are judged against it.
+        need = kinds if "band" in kinds else (*kinds, "band")
+        rows: dict[str, list[np.ndarray]] = {k: [] for k in need}
         logs: list[dict[str, Any]] = []
         for example in examples:
             name = example.demo or demo
@@ -297,7 +299,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                 check_same_axes(demos, snapshot.path)
             with naming(example.path):
                 run = prepare_run(example.path, demos[name], recover=recover)
-                for k, values in run_kind_inputs(demos[name], run, kinds, jobs=jobs).items():
+                for k, values in run_kind_inputs(demos[name], run, need, jobs=jobs).items():
                     rows[k].append(values)
             logs.append({"path": _display_path(example.path), "label": example.label, "demo": name,
                          "sha256": run.meta.source.sha256})
@@ -326,9 +328,10 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
             "logs": logs,
             "loo_p_success": loo.tolist(),
         }
-        band = seen[kind].band
+        band = seen[kind].band if kind == "band" else _reasons_band(demos, rows["band"], labels)
         if band is not None:
             classifier_payload["band"] = band.to_dict()
+            classifier_payload["band_demo"] = next(iter(demos))
         files = dict(snapshot.files)
         files[CLASSIFIER_FILE] = dump_joblib(classifier_payload)
         now = utc_now()
@@ -456,6 +459,15 @@ def assess_features(assessor: Assessor, run: Run, *, jobs: int | None = None) ->
     return band_features(assessor.success_band, inputs[:, :half], inputs[:, half:])
 
 
+def _reasons_band(demos: dict[str, Demo], inputs: list[np.ndarray],
+                  labels: Sequence[str]) -> SuccessBand | None:
+    """The training successes' band for the reasons of a label-free kind; None when
+    the runs were trained against several demos (a band follows one demo's steps)."""
+    if len(demos) != 1:
+        return None
+    return kind_features("band", inputs, labels).band
+
+
 def run_band(demo: Demo, run: Run, success: SuccessBand | None = None) -> Band:
     """The band ``run`` (aligned to ``demo``) is judged against (:func:`judging_band`):
     with the model's success band when it has one."""
@@ -521,7 +533,12 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
     if not 0.0 <= threshold <= 1.0:
         raise ModelError(f"the classifier's pass line {threshold!r} is not a probability",
                          path=snapshot.path, hint=retrain)
-    band = _success_band(payload, snapshot.path) if kind == "band" else None
+    if kind == "band":
+        band: SuccessBand | None = _success_band(payload, snapshot.path)
+    elif isinstance(payload.get("band"), dict) and payload.get("band_demo") == name:
+        band = _success_band(payload, snapshot.path)  # for the reasons only
+    else:
+        band = None
     if band is not None and band.mean.shape != (loaded.model.n_steps, len(axes)):
         raise ModelError(f"the success band covers {band.mean.shape[0]} steps of "
                          f"{band.mean.shape[1]} axes but demo {name!r} has "
