@@ -65,10 +65,13 @@ FLOOR_METHODS = ("mapcli", *FEATURE_KINDS, "envelope", "majority", "trivial")
 # test checks it is exactly the rows whose pinned floor is below that reference.
 # Measured (accuracy / reference): the seed feature on screwing dataset3 (demos 0.425,
 # states and loo 0.5 / 0.5) and square snap-fit dataset1 (states 0.35, loo 0.45 / 0.5); the
-# envelope trained on screwing dataset2, assessed on datasets 1 and 3 (0.5 / 0.5); and every
-# NB method on the tweeter snap-fit, 13 of whose 15 runs are successes: the `mapcli` row and
-# its bhattacharyya kind only tie "always pass" (0.867, states and loo), predictive 0.8,
-# trivial 0.733, paper 0.333. There `mapcli` detects no failure at all.
+# envelope trained on screwing dataset2, assessed on datasets 1 and 3 (0.5 / 0.5); the
+# `mapcli` row (train's choice, `residual` here) and `residual` trained on screwing
+# dataset2 and assessed on datasets 1 and 3 (0.45 / 0.5), `band` trained on screwing
+# dataset2 or 3 (0.5 / 0.5: a band does not transfer across demos); and every NB method
+# on the tweeter snap-fit, 13 of whose 15 runs are successes: `mapcli` 0.8 (states and
+# loo), bhattacharyya 0.867 (ties "always pass"), residual and predictive 0.8, band 0.867
+# / 0.8, trivial 0.733, paper 0.333. There `mapcli` detects at most one failure of two.
 KNOWN_BELOW_MAJORITY = frozenset({
     "screwing/dataset2/demos/envelope",
     "screwing/dataset3/demos/paper",
@@ -77,7 +80,12 @@ KNOWN_BELOW_MAJORITY = frozenset({
     "square_snap_fit/dataset1/loo/paper",
     "square_snap_fit/dataset1/states/paper",
     *(f"tweeter_snap_fit/dataset1/{protocol}/{method}" for protocol in ("states", "loo")
-      for method in ("mapcli", "bhattacharyya", "predictive", "paper", "trivial")),
+      for method in ("mapcli", "bhattacharyya", "predictive", "paper", "trivial", "residual",
+                     "band")),
+    "screwing/dataset2/demos/mapcli",
+    "screwing/dataset2/demos/residual",
+    "screwing/dataset2/demos/band",
+    "screwing/dataset3/demos/band",
 })
 
 
