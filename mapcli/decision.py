@@ -133,6 +133,14 @@ class StationClassifier:
         """p(success) of feature rows (n, n_axes) of :attr:`kind`. (n,)"""
         return np.asarray(self.naive_bayes.p_success(features))
 
+    def passes(self, features: np.ndarray) -> np.ndarray:
+        """The verdicts ``assess`` gives feature rows (n, n_axes): p(success) at or above
+        the pass line and not :func:`unlike_successes`. (n,) bool"""
+        axes = [str(k) for k in range(np.asarray(features).shape[1])]
+        return np.array([p >= self.threshold and unlike_successes(self.naive_bayes, row, axes)
+                         is None for p, row in zip(self.p_success(features), features,
+                                                   strict=True)])
+
 
 def _nb_p(train_x: np.ndarray, train_y: Sequence[str], test_x: np.ndarray) -> np.ndarray:
     from mapcli.validation import nb_predict
@@ -173,3 +181,36 @@ def fit_station_classifier(features: Mapping[str, np.ndarray], labels: Sequence[
     return StationClassifier(choice.kind, fit_naive_bayes(np.asarray(features[choice.kind]),
                                                           labels),
                              threshold, max_escape, choice, loo)
+
+
+UNLIKE_Z = 6.0
+"""A run whose feature on some axis lies more than this many standard deviations of
+the training successes' features from their mean is unlike every success the model
+has seen: it is never passed, whatever Naive Bayes says (its tails decide such a run
+by which class has the wider spread, not by any evidence). Chosen on the tuning seed
+(held-out, stratified 5-fold, ``residual``): at 6 no held-out success of 110 was
+flagged; at 4, 4.5 % were."""
+
+
+def unlike_successes(naive_bayes: Any, features: np.ndarray,
+                     axes: Sequence[str]) -> tuple[str, float] | None:
+    """``(axis, z)`` of the feature farthest from the training successes' (in their
+    standard deviations) when it is beyond :data:`UNLIKE_Z`, else None.
+
+    Args:
+        naive_bayes: the fitted :class:`mapcli.classifier.NaiveBayes`.
+        features: (n_axes,) one run's features, in ``axes`` order.
+    """
+    row = naive_bayes.classes.index(SUCCESS)
+    z = np.abs(np.asarray(features, dtype=float) - naive_bayes.theta[row]) / np.sqrt(
+        naive_bayes.var[row])
+    k = int(np.argmax(z))
+    return (str(axes[k]), float(z[k])) if z[k] > UNLIKE_Z else None
+
+
+def unlike_text(unlike: tuple[str, float]) -> str:
+    """The operator's line for a run :func:`unlike_successes` flagged."""
+    axis, z = unlike
+    return (f"unlike every training success ({axis} feature {z:.0f} sd from theirs): "
+            "failed for review, not passed; if this is a good part, add it to the "
+            "training runs and retrain")

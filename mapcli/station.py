@@ -30,7 +30,7 @@ import numpy as np
 from mapcli import __version__
 from mapcli.band import SuccessBand, band_features, band_predict, fit_band, residuals, stack
 from mapcli.classifier import NaiveBayes
-from mapcli.decision import KindChoice
+from mapcli.decision import KindChoice, unlike_successes, unlike_text
 from mapcli.demos import (
     Demo,
     check_same_axes,
@@ -378,6 +378,7 @@ class Assessment:
     axes: tuple[str, ...] = AXES  # the demo's live (modelled) axes
     threshold: float = 0.5        # the pass line that decided: pass when p >= threshold
     threshold_from: str = "model"  # "model" (train's, see --max-escape) or "--threshold"
+    review: str | None = None     # why a run p(success) would pass was failed instead
     reasons: tuple[Reason, ...] = ()
     """Where the run left the band (:mod:`mapcli.reasons`), most severe first. What the
     band says, not the verdict: a PASS can carry reasons and a FAIL none."""
@@ -391,6 +392,7 @@ class Assessment:
             "p_success": self.p_success,
             "threshold": self.threshold,
             "threshold_from": self.threshold_from,
+            "review": self.review,
             "features": dict(zip(self.axes, self.features, strict=True)),
             "feature_kind": self.feature_kind,
             "demo": self.demo,
@@ -440,9 +442,13 @@ class Assessor:
             warnings.append(ignored)
         line, source = ((self.threshold, "model") if threshold is None
                         else (float(threshold), "--threshold"))
+        unlike = unlike_successes(self.classifier, features, self.demo.axes)
+        review = unlike_text(unlike) if unlike is not None and p >= line else None
+        if review is not None:
+            warnings.append(review)
         return Assessment(
-            log=str(path), verdict="pass" if p >= line else "fail", p_success=p,
-            threshold=line, threshold_from=source,
+            log=str(path), verdict="pass" if p >= line and review is None else "fail",
+            p_success=p, threshold=line, threshold_from=source, review=review,
             features=tuple(float(v) for v in features), feature_kind=self.feature_kind,
             demo=self.demo.name, model=str(self.model_dir),
             elapsed_s=time.perf_counter() - started, warnings=tuple(warnings),

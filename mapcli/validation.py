@@ -57,12 +57,18 @@ def station_predict(train_x: np.ndarray, train_y: Sequence[str],
     """:data:`Predict` of the ``mapcli`` row: ``train`` with its defaults on the training
     rows, applied to the test rows. Rows (n, n_kinds, n_axes) stack the features of
     :func:`station_feature_kinds` in order. p(success) (m,), already on assess's scale:
-    a pass when ``>= ASSESS_THRESHOLD``."""
+    a pass when ``>= ASSESS_THRESHOLD``; a run ``assess`` would fail as unlike every
+    training success (:func:`mapcli.decision.unlike_successes`) is given p just below
+    the line, so its verdict is assess's."""
     kinds = station_feature_kinds()
     if len(set(train_y)) < 2:
         return np.full(len(test_x), 1.0 if train_y[0] == SUCCESS else 0.0)
     chosen = station_classifier({k: train_x[:, i] for i, k in enumerate(kinds)}, train_y)
-    return chosen.p_success(test_x[:, kinds.index(chosen.kind)])
+    x = test_x[:, kinds.index(chosen.kind)]
+    p = chosen.p_success(x)
+    # A run assess fails as unlike every training success counts as a fail here too.
+    return np.where(chosen.passes(x) | (p < ASSESS_THRESHOLD), p,
+                    np.minimum(p, np.nextafter(ASSESS_THRESHOLD, 0.0)))
 
 
 Predict = Callable[[np.ndarray, Sequence[str], np.ndarray], np.ndarray]

@@ -29,7 +29,7 @@ def test_exit_codes_and_json_lines(toy_model, toy_dataset):
     assert set(record["features"]) == {"fx", "fy", "fz", "tx", "ty", "tz"}
     assert set(record) == {"log", "verdict", "p_success", "features", "feature_kind", "demo",
                            "model", "elapsed_s", "warnings", "reasons", "threshold",
-                           "threshold_from"}
+                           "threshold_from", "review"}
     assert all(set(r) >= {"axis", "direction", "text"} for r in record["reasons"])
     failed = run_mapcli("assess", "-m", toy_model, "--json", ok, bad)
     assert failed.returncode == 1

@@ -164,7 +164,7 @@ def test_the_table_shows_only_the_live_axes(model: Path, logs: Path) -> None:
     assert result.returncode == 0, result.stderr
     header = next(line for line in result.stdout.splitlines() if "verdict" in line)
     cells = [c for c in header.replace("┃", " ").replace("│", " ").split()]
-    assert cells[cells.index("p(success)") + 1:] == [*LIVE, "time", "s"]
+    assert cells[cells.index("p(success)") + 1:] == [*LIVE, "why", "time", "s"]
 
 
 def test_a_run_whose_live_axis_is_dead_is_a_sensor_fault(model: Path, logs: Path) -> None:

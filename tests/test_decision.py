@@ -158,3 +158,40 @@ def test_train_reports_its_choice_and_info_shows_it(toy_model, tmp_path):
     assert "features paper" in forced.stdout
     assert "(paper " in forced.stdout   # the only candidate
     assert _assess(model, root / "rep_02.mcap")["feature_kind"] == "paper"
+
+
+def test_a_run_far_from_every_success_is_flagged_on_its_farthest_axis() -> None:
+    from mapcli.classifier import fit_naive_bayes
+    from mapcli.decision import UNLIKE_Z, unlike_successes
+
+    rng = np.random.default_rng(7)
+    labels = [SUCCESS] * 10 + [FAILURE] * 10
+    x = np.r_[rng.normal(0.0, 1.0, (10, 3)), rng.normal(3.0, 1.0, (10, 3))]
+    nb = fit_naive_bayes(x, labels)
+    mean, sd = nb.theta[1], np.sqrt(nb.var[1])
+    assert unlike_successes(nb, mean, ("fx", "fy", "fz")) is None
+    far = mean.copy()
+    far[1] -= (UNLIKE_Z + 1.0) * sd[1]          # far on the side away from the failures
+    axis, z = unlike_successes(nb, far, ("fx", "fy", "fz"))
+    assert axis == "fy" and z == pytest.approx(UNLIKE_Z + 1.0)
+    assert nb.p_success(far[None])[0] > 0.5    # what Naive Bayes alone would pass
+
+
+def test_a_log_of_another_task_never_gets_a_pass(toy_model, tmp_path):
+    import shutil
+    from pathlib import Path
+
+    from helpers.cli import run_mapcli
+
+    root, base = toy_model
+    model = tmp_path / "model"
+    shutil.copytree(base, model)
+    assert run_mapcli("train", root / "labels.csv", "-m", model, "-q").returncode == 0
+    foreign = Path(__file__).resolve().parents[1] / "sample_logs/screwing/dataset1"
+    for log in ("rep_01.mcap", "rep_03.mcap"):
+        record = _assess(model, foreign / log)
+        assert record["verdict"] == "fail"
+        assert record["review"] is not None or record["p_success"] < record["threshold"]
+        if record["review"] is not None:
+            assert "unlike every training success" in record["review"]
+            assert record["review"] in record["warnings"]

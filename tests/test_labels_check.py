@@ -2,8 +2,7 @@
 guards the sample model, through the real CLI.
 
 The model is the shipped ``sample_logs/model``; the logs are the held-out screwing logs
-pinned in ``tests/golden/sample_verdicts.json`` (label and verdict each, with misses both
-ways), so the expected numbers are computed here from the pinned verdicts, not pasted.
+pinned in ``tests/golden/sample_verdicts.json`` (label and verdict each), so the expected numbers are computed here from the pinned verdicts, not pasted.
 """
 
 from __future__ import annotations
@@ -82,7 +81,7 @@ def test_json_summary_equals_the_pinned_verdicts(golden_labels, expected):
     assert check["accuracy"] == pytest.approx(correct / n)
     assert check["escape_rate"] == pytest.approx(expected["escapes"] / expected["n_failure"])
     low, high = check["accuracy_ci95"]
-    assert 0 < low < correct / n < high < 1
+    assert 0 < low <= correct / n <= high <= 1 and low < high
     assert check["ok"] is True and check["failed"] == [] and check["not_assessed"] == []
     assert [d["log"] for d in check["disagreements"]] == expected["wrong"]
     for d in check["disagreements"]:

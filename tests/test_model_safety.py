@@ -177,7 +177,9 @@ def test_an_object_array_is_refused_before_its_nested_pickle_is_read(
 def test_a_legit_model_loads_as_joblib_loads_it(model: Path) -> None:
     for rel in (CLASSIFIER, DEFAULT_GPS, SECOND_GPS):
         data = (model / rel).read_bytes()
-        assert load_joblib(data, model / rel) == joblib.load(io.BytesIO(data))
+        # By content hash: the payloads hold arrays (a success band), which == cannot compare.
+        assert joblib.hash(load_joblib(data, model / rel)) == joblib.hash(
+            joblib.load(io.BytesIO(data)))
 
 
 def test_a_legit_model_assesses_through_the_cli(model: Path, toy_dataset: Path,
