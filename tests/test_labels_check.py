@@ -2,7 +2,8 @@
 guards the sample model, through the real CLI.
 
 The model is the shipped ``sample_logs/model``; the logs are the held-out screwing logs
-pinned in ``tests/golden/sample_verdicts.json`` (label and verdict each), so the expected numbers are computed here from the pinned verdicts, not pasted.
+pinned in ``tests/golden/sample_verdicts.json`` (label and verdict each), so the
+expected numbers are computed here from the pinned verdicts, not pasted.
 """
 
 from __future__ import annotations
