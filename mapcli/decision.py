@@ -33,6 +33,7 @@ import numpy as np
 
 from mapcli.labels import SUCCESS
 from mapcli.metrics import wilson_interval
+from mapcli.validation import cross_validate, nb_predict
 
 
 def escape_threshold(p_success: np.ndarray, labels: Sequence[str], max_escape: float) -> float:
@@ -142,12 +143,6 @@ class StationClassifier:
                                                    strict=True)])
 
 
-def _nb_p(train_x: np.ndarray, train_y: Sequence[str], test_x: np.ndarray) -> np.ndarray:
-    from mapcli.validation import nb_predict
-
-    return nb_predict(train_x, train_y, test_x)
-
-
 def fit_station_classifier(features: Mapping[str, np.ndarray], labels: Sequence[str], *,
                            max_escape: float | None = None,
                            held_out_by: Mapping[str, tuple[np.ndarray, Any]] | None = None
@@ -167,11 +162,10 @@ def fit_station_classifier(features: Mapping[str, np.ndarray], labels: Sequence[
             kinds are cross-validated on their features with Naive Bayes.
     """
     from mapcli.classifier import fit_naive_bayes
-    from mapcli.validation import cross_validate
 
     labels = list(labels)
     kinds = list(features)
-    how = {k: (held_out_by or {}).get(k, (np.asarray(features[k]), _nb_p)) for k in kinds}
+    how = {k: (held_out_by or {}).get(k, (np.asarray(features[k]), nb_predict)) for k in kinds}
     selected = {k: cross_validate(how[k][0], labels, SELECTION_FOLDS, how[k][1],
                                   stratified=True) for k in kinds}
     choice = choose_kind(selected, labels, preferred=kinds[0], margin=AUTO_MARGIN,

@@ -141,11 +141,6 @@ def cross_validate(x: np.ndarray, labels: Sequence[str], count: int | None = Non
     return out
 
 
-def leave_one_out(features: np.ndarray, labels: Sequence[str]) -> np.ndarray:
-    """p(success) of each example from a classifier trained on all the others. (n,)"""
-    return cross_validate(features, labels, None, nb_predict)
-
-
 def confusion(labels: Sequence[str], p_success: np.ndarray, threshold: float = 0.5) -> np.ndarray:
     """(2, 2) counts: rows actual success/failure, columns predicted success/failure."""
     actual = np.array([label == SUCCESS for label in labels])
