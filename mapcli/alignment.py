@@ -143,6 +143,7 @@ def align_run(run: Run, reference: Run) -> Run:
         orientation=orientation,
         wrench=step_means(run.wrench),
         meta=run.meta,
+        transients=run.transients,  # of the log as recorded: alignment does not touch them
     )
     return replace(aligned, meta=replace(run.meta, alignment=Alignment(
         reference=reference.meta.source, channels=("position",), step_pattern="symmetric1",

@@ -98,7 +98,7 @@ def choose_kind(held_out: Mapping[str, np.ndarray], labels: Sequence[str], *,
                       {k: c / len(actual) for k, c in correct.items()}, folds)
 
 
-CANDIDATE_KINDS: tuple[str, ...] = ("residual", "bhattacharyya", "predictive")
+CANDIDATE_KINDS: tuple[str, ...] = ("transient", "residual", "bhattacharyya", "predictive")
 """What ``train --features auto`` (the default) chooses between; the first is the
 default kind (:data:`mapcli.features.DEFAULT_FEATURE_KIND`). ``paper`` is left out: it
 is the seed's feature, kept exact for reproducing the seed, and near chance at
@@ -136,9 +136,9 @@ class StationClassifier:
 
     def passes(self, features: np.ndarray) -> np.ndarray:
         """The verdicts ``assess`` gives feature rows (n, n_axes): p(success) at or above
-        the pass line and not :func:`unlike_successes`. (n,) bool"""
+        the pass line and not :func:`unlike_training`. (n,) bool"""
         axes = [str(k) for k in range(np.asarray(features).shape[1])]
-        return np.array([p >= self.threshold and unlike_successes(self.naive_bayes, row, axes)
+        return np.array([p >= self.threshold and unlike_training(self.naive_bayes, row, axes)
                          is None for p, row in zip(self.p_success(features), features,
                                                    strict=True)])
 
@@ -178,33 +178,51 @@ def fit_station_classifier(features: Mapping[str, np.ndarray], labels: Sequence[
 
 
 UNLIKE_Z = 6.0
-"""A run whose feature on some axis lies more than this many standard deviations of
-the training successes' features from their mean is unlike every success the model
-has seen: it is never passed, whatever Naive Bayes says (its tails decide such a run
-by which class has the wider spread, not by any evidence). Chosen on the tuning seed
-(held-out, stratified 5-fold, ``residual``): at 6 no held-out success of 110 was
-flagged; at 4, 4.5 % were."""
+"""A run whose feature on some axis lies more than this many standard deviations from
+the training successes' mean AND from the training failures' mean (each in its own
+class's spread) is outside everything the model has seen on that axis: it is never
+passed, whatever Naive Bayes says (out there its tails decide by which class has the
+wider spread, not by any evidence). A run far from the successes but within the
+failures' spread is left to Naive Bayes, which weighs it against the failures. Chosen
+on the tuning seed (held-out, ``residual``): at 6 no held-out success of 110 was
+flagged within a dataset (at 4, 4.5 % were). There this rule and "far from the
+successes alone" give the same verdicts on every protocol
+(``benchmarks/research_guard.py``); the rule asks for both because a run among the
+failures is evidence Naive Bayes can weigh, not the unknown."""
 
 
-def unlike_successes(naive_bayes: Any, features: np.ndarray,
-                     axes: Sequence[str]) -> tuple[str, float] | None:
-    """``(axis, z)`` of the feature farthest from the training successes' (in their
-    standard deviations) when it is beyond :data:`UNLIKE_Z`, else None.
+@dataclass(frozen=True)
+class Unlike:
+    """Why a run is unlike every training run: the axis, and how many standard
+    deviations its feature lies from the successes' and from the failures' mean."""
+
+    axis: str
+    z_success: float
+    z_failure: float
+
+
+def unlike_training(naive_bayes: Any, features: np.ndarray,
+                    axes: Sequence[str]) -> Unlike | None:
+    """The axis on which the run is farthest outside both classes (the largest of
+    ``min(z_success, z_failure)``) when that is beyond :data:`UNLIKE_Z`, else None.
 
     Args:
-        naive_bayes: the fitted :class:`mapcli.classifier.NaiveBayes`.
+        naive_bayes: the fitted :class:`mapcli.classifier.NaiveBayes` (two classes).
         features: (n_axes,) one run's features, in ``axes`` order.
     """
-    row = naive_bayes.classes.index(SUCCESS)
-    z = np.abs(np.asarray(features, dtype=float) - naive_bayes.theta[row]) / np.sqrt(
-        naive_bayes.var[row])
-    k = int(np.argmax(z))
-    return (str(axes[k]), float(z[k])) if z[k] > UNLIKE_Z else None
+    x = np.asarray(features, dtype=float)
+    z = np.abs(x - naive_bayes.theta) / np.sqrt(naive_bayes.var)   # (2, n_axes)
+    outside = z.min(axis=0)
+    k = int(np.argmax(outside))
+    if not outside[k] > UNLIKE_Z:
+        return None
+    good = naive_bayes.classes.index(SUCCESS)
+    return Unlike(str(axes[k]), float(z[good, k]), float(z[1 - good, k]))
 
 
-def unlike_text(unlike: tuple[str, float]) -> str:
-    """The operator's line for a run :func:`unlike_successes` flagged."""
-    axis, z = unlike
-    return (f"unlike every training success ({axis} feature {z:.0f} sd from theirs): "
-            "failed for review, not passed; if this is a good part, add it to the "
-            "training runs and retrain")
+def unlike_text(unlike: Unlike) -> str:
+    """The operator's line for a run :func:`unlike_training` flagged."""
+    return (f"unlike every training run ({unlike.axis} feature {unlike.z_success:.0f} sd "
+            f"from the successes', {unlike.z_failure:.0f} from the failures'): failed for "
+            "review, not passed; if this is a good part, add it to the training runs and "
+            "retrain")

@@ -67,7 +67,8 @@ def load_demo(snapshot: ModelSnapshot, name: str) -> Demo:
 
 def run_features(demo: Demo, run: Run, kind: str, *, jobs: int | None = None) -> np.ndarray:
     """Fit the run's GPs on the demo's axes with its input scaling; return the
-    (n_axes,) features, in ``demo.axes`` order.
+    (n_axes,) features, in ``demo.axes`` order ((3 n_axes,) for ``transient``,
+    :func:`~mapcli.features.feature_names`).
 
     Raises:
         SensorFaultError: an axis live in the demo is constant in the run.
@@ -75,7 +76,7 @@ def run_features(demo: Demo, run: Run, kind: str, *, jobs: int | None = None) ->
     check_sensor(demo, run)
     model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench,
                             demo.model.scaling, jobs=jobs, axes=demo.axes)
-    return similarity_features(demo.model, model, kind)
+    return similarity_features(demo.model, model, kind, run.transients)
 
 
 def run_feature_set(demo: Demo, run: Run, kinds: Sequence[str], *,
@@ -85,7 +86,8 @@ def run_feature_set(demo: Demo, run: Run, kinds: Sequence[str], *,
     check_sensor(demo, run)
     model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench,
                             demo.model.scaling, jobs=jobs, axes=demo.axes)
-    return {kind: similarity_features(demo.model, model, kind) for kind in kinds}
+    return {kind: similarity_features(demo.model, model, kind, run.transients)
+            for kind in kinds}
 
 
 def check_sensor(demo: Demo, run: Run) -> None:

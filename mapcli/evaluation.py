@@ -134,9 +134,14 @@ class FeaturizedDataset:
     features depend on the training split, so these are kept, not features."""
 
 
-_NOT_IN_FEATURES = ("cli.py", "__main__.py", "tables.py", "pictures.py", "metrics.py", "sim")
-"""Parts of the package (files, or folders) that cannot change a cached feature:
-the command line, presentation and the simulator."""
+_NOT_IN_FEATURES = ("cli.py", "cli_parsing.py", "__main__.py", "tables.py", "pictures.py",
+                    "metrics.py", "sim", "decision.py", "validation.py", "classifier.py",
+                    "baselines.py", "reasons.py", "labels.py", "model_store.py",
+                    "safe_joblib.py", "station.py", "pool.py")
+"""Parts of the package (files, or folders) that cannot change a cached feature: the
+command line, presentation, the simulator, and what acts on features once they are
+computed (the classifier, the decision rules, the baselines, reasons, the model
+files, the station): an edit there re-scores from the cache instead of refitting."""
 
 
 def feature_modules() -> list[Path]:
@@ -241,7 +246,8 @@ def _features_of(demo: Demo, raw: Run, run: Run, jobs: int | None) -> dict[str, 
     check_sensor(demo, run)
     model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench,
                             demo.model.scaling, jobs=jobs, axes=demo.axes)
-    out = {kind: similarity_features(demo.model, model, kind) for kind in LABEL_FREE_KINDS}
+    out = {kind: similarity_features(demo.model, model, kind, run.transients)
+           for kind in LABEL_FREE_KINDS}
     out["band_r"], out["band_v"] = residuals(demo.model, run)
     out["wrench"] = run.wrench
     out["duration"] = np.array(_duration(raw))
@@ -312,12 +318,12 @@ def _majority_predict(train_x: np.ndarray, train_y: Sequence[str],
 def _inputs(data: FeaturizedDataset, method: str) -> np.ndarray:
     """What ``method`` is trained on and applied to, one row per run. (n, ...)
 
-    ``mapcli``: the features of every kind ``train`` chooses between, stacked
-    (n, n_kinds, n_axes) (:func:`mapcli.validation.station_predict`). ``band``: the
+    ``mapcli``: the features of every kind ``train`` chooses between, side by side
+    (n, width) (:func:`mapcli.validation.station_predict`). ``band``: the
     runs' residuals and variances, (n, N, 2 n_axes) (:func:`mapcli.band.stack`), from
     which each split fits its own band (:func:`mapcli.band.band_predict`)."""
     if method == STATION:
-        return np.stack([data.features[k] for k in station_feature_kinds()], axis=1)
+        return np.concatenate([data.features[k] for k in station_feature_kinds()], axis=1)
     if method == "band":
         return stack(data.residuals, data.residual_var)
     if method in LABEL_FREE_KINDS:

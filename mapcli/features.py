@@ -68,6 +68,26 @@ modelled axes only.
     benchmarks/research_features.py): states (stratified 5-fold) 84.5 %, LOO
     85.6 %, demos 55.8 %, against 78.8 / 78.9 / 65.0 % for ``bhattacharyya``.
 
+``transient``
+    The ``residual`` kind's ``f_k`` and, beside it, what the GPs cannot see: their
+    inputs are the run's N step means, and averaging a 250 Hz wrench over 40 ms steps
+    erases a snap-fit's click (a drop of a few newtons between two samples). From the
+    log's wrench samples ``w_i`` in the run's window (:func:`mapcli.runs.wrench_transients`),
+    with ``R_k`` the mean of the 5 largest rises ``w_(i+1)k - w_ik`` and ``D_k`` of the
+    5 largest drops (:data:`~mapcli.runs.TRANSIENT_TOP`)::
+
+        features = [f_k for each axis] + [ln R_k for each axis] + [ln D_k for each axis]
+
+    (3 n_axes values; ``ln`` of at least 1e-9). Naive Bayes treats the three per axis as
+    independent like any other features. A weak click (a hook that caught only its
+    edge) or an extra, stiffer one (a hook engaging late) moves ``D_k`` / ``R_k`` of the
+    force axes by a factor of 2 where the step means barely change. Measured on the
+    tuning seed (``mapcli simulate --seed 1``, ``benchmarks/research_transients.py``):
+    states 93.3 %, LOO 93.3 %, demos 57.5 % against 85.7 / 86.7 / 56.4 % for
+    ``residual`` (escape rate 8 % against 16 %); it is the default kind. The
+    sample-to-sample change depends on the sensor's rate, so a station's demo and runs
+    must be logged at one rate.
+
 ``band``
     The ``residual`` kind's residual, standardised by the spread of the TRAINING
     SUCCESSES' residuals step by step rather than by the demo's power; see
@@ -82,26 +102,31 @@ over- or underflows at N = 200 and beyond, and the features are computed from
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from scipy.linalg import solve_triangular
 
 from mapcli.errors import FitError, UnknownFeatureKind
+from mapcli.model.axes import axis_columns
 from mapcli.model.gp import WrenchModel
 from mapcli.model.numerics import cholesky, log_det, single_threaded_blas
 
-LABEL_FREE_KINDS: tuple[str, ...] = ("paper", "bhattacharyya", "predictive", "residual")
+LABEL_FREE_KINDS: tuple[str, ...] = ("paper", "bhattacharyya", "predictive", "residual",
+                                     "transient")
 """Feature kinds :func:`similarity_features` computes: a run against the demo alone."""
 
 FEATURE_KINDS: tuple[str, ...] = (*LABEL_FREE_KINDS, "band")
 """Every feature kind ``train`` and ``evaluate`` know. ``band`` (:mod:`mapcli.band`) also
 needs the training successes, so it is computed there, not by :func:`similarity_features`."""
 
-DEFAULT_FEATURE_KIND = "residual"
+DEFAULT_FEATURE_KIND = "transient"
 """The kind ``train --features auto`` (the default) keeps unless the station's own runs
 say clearly otherwise (:mod:`mapcli.decision`). Chosen on the tuning seed only
-(``mapcli simulate --seed 1``; ``benchmarks/research_decision.py``, nested): states
-87.1 % against 80.0 % for ``bhattacharyya`` and 77.1 % for ``predictive``."""
+(``mapcli simulate --seed 1``): see the module notes for ``transient``."""
+
+TRANSIENT_FLOOR = 1e-9
+"""``ln`` of a transient is taken of at least this (newtons or N·m per sample)."""
 
 PREDICTIVE_JITTER = 1.0
 """``eps_k`` of the predictive feature, as a fraction of the demo's noise variance."""
@@ -165,26 +190,53 @@ def _hellinger_from_log_affinity(log_bc: float) -> float:
     return min(max(math.sqrt(max(-math.expm1(log_bc), 0.0)), 0.0), 1.0)
 
 
-def similarity_features(demo: WrenchModel, run: WrenchModel, kind: str) -> np.ndarray:
-    """The similarity features of a run against the demonstration, one per modelled axis.
+def feature_names(kind: str, axes: Sequence[str]) -> tuple[str, ...]:
+    """The name of each feature of ``kind`` for the modelled ``axes``: the axes
+    themselves, and for ``transient`` also ``"<axis> rise"`` and ``"<axis> drop"``."""
+    if kind != "transient":
+        return tuple(axes)
+    return (*axes, *(f"{a} rise" for a in axes), *(f"{a} drop" for a in axes))
+
+
+def feature_width(kind: str, n_axes: int) -> int:
+    """How many features ``kind`` gives a run of ``n_axes`` modelled axes."""
+    return 3 * n_axes if kind == "transient" else n_axes
+
+
+def similarity_features(demo: WrenchModel, run: WrenchModel, kind: str,
+                        transients: np.ndarray | None = None) -> np.ndarray:
+    """The similarity features of a run against the demonstration, one per modelled axis
+    (three for ``transient``).
 
     Args:
         demo: the demonstration's wrench model.
         run: the run's wrench model, DTW-aligned onto the demo's N steps, of the
             same axes (:attr:`~mapcli.model.gp.WrenchModel.axis_names`).
         kind: one of :data:`LABEL_FREE_KINDS` (see the module notes).
+        transients: (2, 6) the run's :attr:`~mapcli.runs.Run.transients`; needed
+            for ``transient`` only.
 
     Returns:
         ndarray of shape (n_axes,), in ``demo.axis_names`` order (all six
         :data:`~mapcli.model.axes.AXES` for a six-axis demo): ``m_k`` (eq. 6)
         for ``paper``, ``-ln BC_k`` for ``bhattacharyya``, ``D_B`` of the
-        posteriors for ``predictive``.
+        posteriors for ``predictive``; (3 n_axes,) for ``transient``, named by
+        :func:`feature_names`.
 
     Raises:
         UnknownFeatureKind: unknown ``kind``, or ``band`` (which needs a band).
-        FitError: the two models have different numbers of steps or different axes.
+        FitError: the two models have different numbers of steps or different axes;
+            ``transient`` without ``transients`` (a run file from an older mapcli).
     """
     check_feature_kind(kind, LABEL_FREE_KINDS)
+    if kind == "transient":
+        if transients is None:
+            raise FitError("the run was ingested without its wrench transients (a run file "
+                           "of an older mapcli); ingest the log again")
+        columns = list(axis_columns(demo.axis_names))
+        rises_drops = np.asarray(transients, dtype=float)[:, columns]
+        return np.concatenate([similarity_features(demo, run, "residual"),
+                               np.log(np.maximum(rises_drops, TRANSIENT_FLOOR)).ravel()])
     if demo.n_steps != run.n_steps:
         raise FitError(f"the run has {run.n_steps} time steps and the demonstration "
                        f"{demo.n_steps}; align the run onto the demonstration with DTW first")

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from mapcli.errors import ModelError, ReportError, UnsafeModelFile, UsageError
+from mapcli.features import feature_width
 from mapcli.labels import FAILURE, SUCCESS
 from mapcli.model.axes import AXES, axis_columns
 from mapcli.reasons import REASON_Z, Band
@@ -46,7 +47,9 @@ UNITS = ("N", "N", "N", "N·m", "N·m", "N·m")
 AXIS_NAMES = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
 FEATURE_LABELS = {"paper": "difference from demo (share)",
                   "bhattacharyya": "difference from demo",
-                  "predictive": "difference from demo (predicted)"}
+                  "predictive": "difference from demo (predicted)",
+                  "residual": "off the demo (log RMS)",
+                  "transient": "off the demo (log RMS)"}
 
 # Colours (colour-blind safe pairs from Okabe-Ito, with shapes as a second cue).
 PASS_COLOUR, FAIL_COLOUR, ERROR_COLOUR = "#1b7837", "#c51b1b", "#b8860b"
@@ -117,7 +120,7 @@ def training_set(model_dir: str | os.PathLike[str]) -> TrainingSet:
         raise ModelError("the classifier's training data cannot be read (classifier.joblib is "
                          "not what mapcli writes)", path=snapshot.path,
                          hint="retrain: run `mapcli train` again") from None
-    if features.ndim != 2 or features.shape != (len(labels), len(axes)):
+    if features.ndim != 2 or features.shape != (len(labels), feature_width(kind, len(axes))):
         raise ModelError(f"the classifier's training features have shape {features.shape} "
                          f"for {len(labels)} labels", path=snapshot.path,
                          hint="retrain: run `mapcli train` again")

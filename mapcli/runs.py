@@ -8,7 +8,12 @@ over the overlap of the pose and wrench streams, with
 * ``wrench``: Fx Fy Fz Tx Ty Tz in the sensor frame as logged (N, N·m),
   averaged over each step's interval (a 1 kHz F/T stream is not point-sampled);
 * pose resampled at the step centres: linear interpolation for position,
-  slerp (after aligning quaternion hemispheres) for orientation.
+  slerp (after aligning quaternion hemispheres) for orientation;
+* ``transients``: what the step averages smooth away, per wrench axis the mean of
+  the :data:`TRANSIENT_TOP` largest rises and of the largest drops between
+  consecutive wrench samples in the window (:func:`wrench_transients`): a snap-fit's
+  click is a drop of a few newtons within a millisecond or two, invisible in 100
+  step means of a 4 s run.
 
 The goal is, first that applies: an explicit goal (``--goal``), the log's goal
 topic, its ``mapcli`` metadata record, else the final pose of the log with a
@@ -42,6 +47,11 @@ GAP_FLOOR_S = 0.05
 """...if it is also longer than this (recorder hiccups of a fast stream stay quiet)."""
 MAX_GAP_FRACTION = 0.5
 """A hole longer than this share of the run is an error: most of it would be made up."""
+TRANSIENT_TOP = 5
+"""How many of the largest sample-to-sample rises (and drops) :func:`wrench_transients`
+averages: a few clicks, not one noise spike. Chosen on the tuning seed
+(``benchmarks/research_transients.py``, ``residual`` plus these, states): 1, 3, 5, 8 and
+12 gave 89.0, 92.4, 93.3, 93.3 and 93.8 %; 5 is where the plateau starts."""
 
 
 @dataclass(frozen=True)
@@ -143,6 +153,10 @@ class Run:
         orientation: (N, 4) goal-relative orientation, x y z w, unit, w >= 0.
         wrench: (N, 6) Fx Fy Fz Tx Ty Tz, N and N·m, sensor frame.
         meta: provenance (source, topics, goal, alignment, warnings...).
+        transients: (2, 6) or None: per axis, the mean of the :data:`TRANSIENT_TOP`
+            largest rises (row 0) and drops (row 1, as magnitudes) between consecutive
+            wrench samples of the log in the run's window (:func:`wrench_transients`);
+            None for a run file written before mapcli recorded them.
     """
 
     t: np.ndarray
@@ -150,6 +164,7 @@ class Run:
     orientation: np.ndarray
     wrench: np.ndarray
     meta: RunMeta = RunMeta()
+    transients: np.ndarray | None = None
 
     @property
     def n_steps(self) -> int:
@@ -228,6 +243,25 @@ def interval_means(t_src: np.ndarray, values: np.ndarray, edges: np.ndarray) -> 
     return means
 
 
+def wrench_transients(values: np.ndarray, top: int = TRANSIENT_TOP) -> np.ndarray:
+    """The largest sample-to-sample changes of a wrench stream, per axis.
+
+    Args:
+        values: (n, 6) wrench samples in time order (n >= 2), as logged.
+        top: how many of the largest changes to average.
+
+    Returns:
+        (2, 6): row 0 the mean of the ``top`` largest rises ``w[i+1] - w[i]`` (0 where
+        there are none), row 1 the mean of the ``top`` largest drops as magnitudes;
+        in the stream's units per sample (so a station compares logs of one rate).
+    """
+    diffs = np.diff(np.asarray(values, dtype=float), axis=0)
+    k = max(1, min(top, len(diffs)))
+    rises = -np.sort(-diffs, axis=0)[:k]
+    drops = np.sort(diffs, axis=0)[:k]
+    return np.vstack([np.maximum(rises, 0.0).mean(axis=0), np.maximum(-drops, 0.0).mean(axis=0)])
+
+
 def normalize_streams(streams: Any, *, samples: int = DEFAULT_SAMPLES,
                       goal: np.ndarray | None = None) -> Run:
     """Shape a log's streams into a :class:`Run`.
@@ -299,6 +333,8 @@ def normalize_streams(streams: Any, *, samples: int = DEFAULT_SAMPLES,
     edges = np.linspace(0.0, duration, samples + 1)
     centres = 0.5 * (edges[:-1] + edges[1:])
     wrench_steps = interval_means(tw, wrench.values, edges)
+    inside = (tw >= 0.0) & (tw <= duration)
+    transients = wrench_transients(wrench.values[inside])
     position = np.column_stack([np.interp(centres, tp, pose.values[:, j]) for j in range(3)])
     orientation = geometry.slerp(tp, pose.values[:, 3:7], centres)
     rel_position, rel_orientation = to_goal_frame(position, orientation, goal_pose)
@@ -310,7 +346,7 @@ def normalize_streams(streams: Any, *, samples: int = DEFAULT_SAMPLES,
         time_base=wrench.time_base, window_ns=(start_ns, end_ns), samples=samples,
         goal=Goal(tuple(float(v) for v in goal_pose), goal_source), alignment=None,
         recovered=bool(streams.recovered), warnings=tuple(warnings))
-    return Run(centres, rel_position, rel_orientation, wrench_steps, meta)
+    return Run(centres, rel_position, rel_orientation, wrench_steps, meta, transients)
 
 
 def _gap_warning(role: str, stream: Any, start_ns: int, end_ns: int,
@@ -377,6 +413,8 @@ def run_to_bytes(run: Run) -> bytes:
         "wrench": np.ascontiguousarray(run.wrench, dtype=np.float64),
         "meta": np.array(json.dumps(run.meta.to_dict(), sort_keys=True)),
     }
+    if run.transients is not None:  # optional: files without it still load (as None)
+        arrays["transients"] = np.ascontiguousarray(run.transients, dtype=np.float64)
     # np.savez stamps members with the current time; write the zip ourselves.
     with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_STORED) as archive:
         for name, array in arrays.items():
@@ -465,5 +503,11 @@ def run_from_bytes(raw: bytes, source: str | os.PathLike[str]) -> Run:
             raise RunError(f"array {name!r} holds non-finite values", path=source, hint=hint)
     if n < MIN_SAMPLES:
         raise RunError(f"run has {n} steps, need at least {MIN_SAMPLES}", path=source, hint=hint)
+    transients = members.get("transients")
+    if transients is not None and (transients.shape != (2, 6) or transients.dtype != np.float64
+                                   or not np.all(np.isfinite(transients))
+                                   or np.any(transients < 0.0)):
+        raise RunError(f"array 'transients' has shape {transients.shape} or values that are "
+                       "not finite and >= 0, expected (2, 6)", path=source, hint=hint)
     return Run(members["t"], members["position"], members["orientation"], members["wrench"],
-               record)
+               record, transients)

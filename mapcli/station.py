@@ -30,7 +30,7 @@ import numpy as np
 from mapcli import __version__
 from mapcli.band import SuccessBand, band_features, band_predict, fit_band, residuals, stack
 from mapcli.classifier import NaiveBayes
-from mapcli.decision import KindChoice, unlike_successes, unlike_text
+from mapcli.decision import KindChoice, unlike_text, unlike_training
 from mapcli.demos import (
     Demo,
     check_same_axes,
@@ -48,7 +48,7 @@ from mapcli.errors import (
     UsageError,
     naming,
 )
-from mapcli.features import check_feature_kind
+from mapcli.features import check_feature_kind, feature_names, feature_width
 from mapcli.ingest import IngestSettings, ingest, prepare_run
 from mapcli.labels import FAILURE, SUCCESS, LabelledLog, check_training_set
 from mapcli.model.axes import AXES, axis_columns, live_axes
@@ -369,7 +369,7 @@ class Assessment:
     log: str
     verdict: str            # "pass" | "fail"
     p_success: float
-    features: tuple[float, ...]  # (n_axes,), one per axis of ``axes``
+    features: tuple[float, ...]  # named by :attr:`feature_names`: one per axis of ``axes``
     feature_kind: str
     demo: str
     model: str
@@ -385,6 +385,12 @@ class Assessment:
     run: Run | None = field(default=None, repr=False, compare=False)
     """The run as assessed (aligned to the demo): what a report picture draws."""
 
+    @property
+    def feature_names(self) -> tuple[str, ...]:
+        """What each of :attr:`features` is (the axes; and their rises and drops for
+        ``transient``, :func:`~mapcli.features.feature_names`)."""
+        return feature_names(self.feature_kind, self.axes)
+
     def to_json(self) -> dict[str, Any]:
         return {
             "log": self.log,
@@ -393,7 +399,7 @@ class Assessment:
             "threshold": self.threshold,
             "threshold_from": self.threshold_from,
             "review": self.review,
-            "features": dict(zip(self.axes, self.features, strict=True)),
+            "features": dict(zip(self.feature_names, self.features, strict=True)),
             "feature_kind": self.feature_kind,
             "demo": self.demo,
             "model": self.model,
@@ -442,7 +448,8 @@ class Assessor:
             warnings.append(ignored)
         line, source = ((self.threshold, "model") if threshold is None
                         else (float(threshold), "--threshold"))
-        unlike = unlike_successes(self.classifier, features, self.demo.axes)
+        unlike = unlike_training(self.classifier, features,
+                                 feature_names(self.feature_kind, self.demo.axes))
         review = unlike_text(unlike) if unlike is not None and p >= line else None
         if review is not None:
             warnings.append(review)
@@ -527,9 +534,9 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
     if kind != entry.feature_kind:
         raise ModelError(f"the classifier was trained on {kind!r} features but the manifest "
                          f"says {entry.feature_kind!r}", path=snapshot.path, hint=retrain)
-    if classifier.theta.shape[1] != len(axes):
+    if classifier.theta.shape[1] != feature_width(kind, len(axes)):
         raise ModelError(f"the classifier was trained on {classifier.theta.shape[1]} features "
-                         f"per run, this mapcli computes {len(axes)}"
+                         f"per run, this mapcli computes {feature_width(kind, len(axes))}"
                          + (f" (one per axis {' '.join(axes)})" if axes != AXES else ""),
                          path=snapshot.path, hint=retrain)
     if axes != loaded.axes:

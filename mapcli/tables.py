@@ -86,9 +86,13 @@ def train_summary(console: Any, summary: Any) -> None:
     c = summary.loo_confusion
     console.print(f"leave-one-out confusion (rows actual, cols predicted success/failure): "
                   f"success [{c[0, 0]} {c[0, 1]}]  failure [{c[1, 0]} {c[1, 1]}]")
-    table = _table("class", *summary.axes, title="feature means per class")
+    n = len(summary.axes)
+    groups = (("residual", "rise", "drop") if summary.feature_kind == "transient"
+              else (summary.feature_kind,))
+    table = _table("class", "feature", *summary.axes, title="feature means per class")
     for label, means in summary.feature_means.items():
-        table.add_row(label, *(f"{v:.3f}" for v in means))
+        for g, group in enumerate(groups):  # transient: its residual, rise, drop rows
+            table.add_row(label, group, *(f"{v:.3f}" for v in means[g * n:(g + 1) * n]))
     console.print(table)
 
 
@@ -105,7 +109,9 @@ class AssessTable:
     def print(self) -> None:
         # One model per batch, so every assessed row has the same (the demo's live) axes.
         axes = next((r.axes for r in self.rows if not hasattr(r, "error")), AXES)
-        # time stays the last column: scripts and tests strip it as the one varying cell
+        # one column per axis: its first feature (``transient``'s rises and drops are in
+        # the JSON); time stays the last column: scripts and tests strip it as the one
+        # varying cell
         table = _table("log", "verdict", "p(success)", *axes, "why", "time s")
         for r in self.rows:
             if hasattr(r, "error"):
@@ -114,7 +120,7 @@ class AssessTable:
                 continue
             verdict = "[bold green]PASS[/]" if r.verdict == "pass" else "[bold red]FAIL[/]"
             table.add_row(r.log, verdict, f"{r.p_success:.3f}",
-                          *(f"{v:.3f}" for v in r.features), why_text(r),
+                          *(f"{v:.3f}" for v in r.features[:len(axes)]), why_text(r),
                           f"{r.elapsed_s:.2f}")
         self.console.print(table)
 

@@ -55,20 +55,38 @@ def station_classifier(features: Mapping[str, np.ndarray], labels: Sequence[str]
 def station_predict(train_x: np.ndarray, train_y: Sequence[str],
                     test_x: np.ndarray) -> np.ndarray:
     """:data:`Predict` of the ``mapcli`` row: ``train`` with its defaults on the training
-    rows, applied to the test rows. Rows (n, n_kinds, n_axes) stack the features of
-    :func:`station_feature_kinds` in order. p(success) (m,), already on assess's scale:
-    a pass when ``>= ASSESS_THRESHOLD``; a run ``assess`` would fail as unlike every
-    training success (:func:`mapcli.decision.unlike_successes`) is given p just below
-    the line, so its verdict is assess's."""
+    rows, applied to the test rows. Rows (n, width) put the features of
+    :func:`station_feature_kinds` side by side, in order (:func:`split_kinds`).
+    p(success) (m,), already on assess's scale: a pass when ``>= ASSESS_THRESHOLD``; a
+    run ``assess`` would fail as unlike every training run
+    (:func:`mapcli.decision.unlike_training`) is given p just below the line, so its
+    verdict is assess's."""
     kinds = station_feature_kinds()
     if len(set(train_y)) < 2:
         return np.full(len(test_x), 1.0 if train_y[0] == SUCCESS else 0.0)
-    chosen = station_classifier({k: train_x[:, i] for i, k in enumerate(kinds)}, train_y)
-    x = test_x[:, kinds.index(chosen.kind)]
+    chosen = station_classifier(split_kinds(train_x, kinds), train_y)
+    x = split_kinds(test_x, kinds)[chosen.kind]
     p = chosen.p_success(x)
-    # A run assess fails as unlike every training success counts as a fail here too.
+    # A run assess fails as unlike every training run counts as a fail here too.
     return np.where(chosen.passes(x) | (p < ASSESS_THRESHOLD), p,
                     np.minimum(p, np.nextafter(ASSESS_THRESHOLD, 0.0)))
+
+
+def split_kinds(x: np.ndarray, kinds: Sequence[str]) -> dict[str, np.ndarray]:
+    """Rows (n, width) of several kinds' features side by side, in ``kinds`` order, back
+    to kind -> (n, :func:`~mapcli.features.feature_width`)."""
+    from mapcli.features import feature_width
+
+    x = np.asarray(x)
+    n_axes = x.shape[1] // sum(feature_width(k, 1) for k in kinds)
+    out, start = {}, 0
+    for kind in kinds:
+        width = feature_width(kind, n_axes)
+        out[kind] = x[:, start:start + width]
+        start += width
+    if start != x.shape[1]:
+        raise ValueError(f"rows of width {x.shape[1]} are not the features of {kinds}")
+    return out
 
 
 Predict = Callable[[np.ndarray, Sequence[str], np.ndarray], np.ndarray]

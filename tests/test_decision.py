@@ -160,21 +160,44 @@ def test_train_reports_its_choice_and_info_shows_it(toy_model, tmp_path):
     assert _assess(model, root / "rep_02.mcap")["feature_kind"] == "paper"
 
 
-def test_a_run_far_from_every_success_is_flagged_on_its_farthest_axis() -> None:
+def test_a_run_outside_both_classes_is_flagged_on_its_farthest_axis() -> None:
     from mapcli.classifier import fit_naive_bayes
-    from mapcli.decision import UNLIKE_Z, unlike_successes
+    from mapcli.decision import UNLIKE_Z, unlike_text, unlike_training
 
     rng = np.random.default_rng(7)
     labels = [SUCCESS] * 10 + [FAILURE] * 10
     x = np.r_[rng.normal(0.0, 1.0, (10, 3)), rng.normal(3.0, 1.0, (10, 3))]
     nb = fit_naive_bayes(x, labels)
-    mean, sd = nb.theta[1], np.sqrt(nb.var[1])
-    assert unlike_successes(nb, mean, ("fx", "fy", "fz")) is None
+    good, bad = nb.classes.index(SUCCESS), nb.classes.index(FAILURE)
+    mean, sd = nb.theta[good], np.sqrt(nb.var[good])
+    assert unlike_training(nb, mean, ("fx", "fy", "fz")) is None
     far = mean.copy()
     far[1] -= (UNLIKE_Z + 1.0) * sd[1]          # far on the side away from the failures
-    axis, z = unlike_successes(nb, far, ("fx", "fy", "fz"))
-    assert axis == "fy" and z == pytest.approx(UNLIKE_Z + 1.0)
+    unlike = unlike_training(nb, far, ("fx", "fy", "fz"))
+    assert unlike is not None and unlike.axis == "fy"
+    assert unlike.z_success == pytest.approx(UNLIKE_Z + 1.0)
+    assert unlike.z_failure == pytest.approx(abs(far[1] - nb.theta[bad, 1])
+                                             / np.sqrt(nb.var[bad, 1]))
     assert nb.p_success(far[None])[0] > 0.5    # what Naive Bayes alone would pass
+    assert "fy feature 7 sd from the successes'" in unlike_text(unlike)
+
+
+def test_a_run_far_from_the_successes_but_among_the_failures_is_left_to_naive_bayes() -> None:
+    from mapcli.classifier import fit_naive_bayes
+    from mapcli.decision import UNLIKE_Z, unlike_training
+
+    rng = np.random.default_rng(8)
+    labels = [SUCCESS] * 10 + [FAILURE] * 10
+    # successes tight on fz, failures spread widely: a run 8 success-sd away sits
+    # well inside the failures, so it is not "unlike every training run"
+    x = np.r_[rng.normal(0.0, 0.05, (10, 3)), rng.normal(0.0, 2.0, (10, 3))]
+    nb = fit_naive_bayes(x, labels)
+    good = nb.classes.index(SUCCESS)
+    run = nb.theta[good].copy()
+    run[2] += 8.0 * np.sqrt(nb.var[good, 2])
+    assert UNLIKE_Z < 8.0
+    assert unlike_training(nb, run, ("fx", "fy", "fz")) is None
+    assert nb.p_success(run[None])[0] < 0.5    # and Naive Bayes fails it on its own
 
 
 def test_a_log_of_another_task_never_gets_a_pass(toy_model, tmp_path):
@@ -193,5 +216,5 @@ def test_a_log_of_another_task_never_gets_a_pass(toy_model, tmp_path):
         assert record["verdict"] == "fail"
         assert record["review"] is not None or record["p_success"] < record["threshold"]
         if record["review"] is not None:
-            assert "unlike every training success" in record["review"]
+            assert "unlike every training run" in record["review"]
             assert record["review"] in record["warnings"]

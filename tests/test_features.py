@@ -48,7 +48,7 @@ def model(n: int = 30, seed: int = 0, *, params: tuple[float, float, float] = (1
 
 
 def test_kinds() -> None:
-    assert LABEL_FREE_KINDS == ("paper", "bhattacharyya", "predictive", "residual")
+    assert LABEL_FREE_KINDS == ("paper", "bhattacharyya", "predictive", "residual", "transient")
     assert (*LABEL_FREE_KINDS, "band") == FEATURE_KINDS
     # Measured as the `mapcli` row of docs/evaluation.md; test_regression pins its floors.
     assert DEFAULT_FEATURE_KIND in FEATURE_KINDS
@@ -246,7 +246,7 @@ def test_one_kind_check_everywhere(tmp_path) -> None:  # noqa: ANN001
         check_feature_kind("cosine")
     assert isinstance(caught.value, UsageError) and caught.value.kind == "cosine"
     message = ("unknown feature kind 'cosine'; choose one of paper, bhattacharyya, predictive, "
-               "residual, band")
+               "residual, transient, band")
     assert str(caught.value) == message
     result = subprocess.run([sys.executable, "-m", "mapcli", "evaluate", str(tmp_path),
                              "--features", "cosine"], capture_output=True, text=True,

@@ -6,13 +6,18 @@ import mapcli
 from mapcli.evaluation import feature_modules
 
 
-def test_every_module_but_cli_presentation_and_simulator_is_fingerprinted():
+def test_every_module_that_computes_features_is_fingerprinted_and_what_acts_after_is_not():
     package = Path(mapcli.__file__).parent
     every = {p.relative_to(package).as_posix() for p in package.rglob("*.py")}
     hashed = {p.as_posix() for p in feature_modules()}
     assert {"geometry.py", "alignment.py", "runs.py", "features.py", "evaluation.py"} <= hashed
     left_out = every - hashed  # so fixed_cdr and the rest of logs are in, wherever they live
     assert "cli.py" in left_out
-    assert all(name.split("/")[0] in {"cli.py", "__main__.py", "tables.py", "pictures.py",
-                                      "metrics.py", "sim"} for name in left_out)
-    assert {"logs/cdr.py", "model/gp.py"} <= hashed
+    assert all(name.split("/")[0] in {
+        "cli.py", "cli_parsing.py", "__main__.py", "tables.py", "pictures.py", "metrics.py",
+        "sim", "decision.py", "validation.py", "classifier.py", "baselines.py", "reasons.py",
+        "labels.py", "model_store.py", "safe_joblib.py", "station.py", "pool.py"}
+        for name in left_out)
+    assert {"logs/cdr.py", "model/gp.py", "ingest.py", "band.py", "demos.py"} <= hashed
+    # an edit to the classifier or the decision rules re-scores, it does not refit
+    assert {"decision.py", "validation.py", "classifier.py"} <= left_out

@@ -148,7 +148,8 @@ def test_npz_round_trip_and_determinism(tmp_path):
     assert run_to_bytes(run) == run_to_bytes(back) == path.read_bytes()
     # np.load reads it as an ordinary npz.
     with np.load(path) as data:
-        assert set(data.files) == {"t", "position", "orientation", "wrench", "meta"}
+        assert set(data.files) == {"t", "position", "orientation", "wrench", "meta",
+                                   "transients"}
 
 
 def test_loader_rejects_bad_files(tmp_path):
