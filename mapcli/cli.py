@@ -42,6 +42,7 @@ from mapcli.cli_parsing import (
     Group,
     Jobs,
     ModelDir,
+    PoseTf,
     PoseTopic,
     Recover,
     ReportDir,
@@ -156,12 +157,25 @@ def _quiet(value: bool) -> bool:
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", callback=_quiet,
                                      help="Print only errors and results.")]
 def _settings(samples: int, time_base: str | None, wrench_topic: str | None,
-              pose_topic: str | None, goal_topic: str | None) -> Any:
+              pose_topic: str | None, goal_topic: str | None,
+              pose_tf: str | None = None) -> Any:
     from mapcli.ingest import IngestSettings
 
     check_time_base(time_base)
+    _check_pose_tf(pose_tf, pose_topic)
     return IngestSettings(samples=samples, time_base=time_base, wrench_topic=wrench_topic,
-                          pose_topic=pose_topic, goal_topic=goal_topic)
+                          pose_topic=pose_topic, goal_topic=goal_topic, pose_tf=pose_tf)
+
+
+def _check_pose_tf(pose_tf: str | None, pose_topic: str | None = None) -> None:
+    """A malformed --pose-tf (or one with --pose-topic) fails before any log is read."""
+    if pose_tf is None:
+        return
+    from mapcli.logs.tf import parse_pose_tf
+
+    parse_pose_tf(pose_tf)
+    if pose_topic is not None:
+        raise UsageError("--pose-tf and --pose-topic both name the pose", hint="pass one of them")
 
 
 @app.command(cls=Command)
@@ -174,6 +188,7 @@ def ingest(
         metavar="DIR", help="Folder for <log stem>.npz files.")] = Path("."),
     wrench_topic: WrenchTopic = None,
     pose_topic: PoseTopic = None,
+    pose_tf: PoseTf = None,
     goal_topic: GoalTopic = None,
     goal: GoalOpt = None,
     time_base: TimeBase = None,
@@ -194,7 +209,7 @@ def ingest(
 
         if out is not None and len(logs) > 1:
             raise UsageError("-o/--out takes one log", hint="use --out-dir for several logs")
-        settings = _settings(samples, time_base, wrench_topic, pose_topic, goal_topic)
+        settings = _settings(samples, time_base, wrench_topic, pose_topic, goal_topic, pose_tf)
         goal_pose = parse_goal(goal) if goal is not None else None
         reference = load_run(align_to) if align_to is not None else None
         # Ingest everything first: a failure writes nothing.
@@ -262,6 +277,7 @@ def fit_demo(
     samples: Samples = 100,
     wrench_topic: WrenchTopic = None,
     pose_topic: PoseTopic = None,
+    pose_tf: PoseTf = None,
     goal_topic: GoalTopic = None,
     goal: GoalOpt = None,
     time_base: TimeBase = None,
@@ -278,7 +294,7 @@ def fit_demo(
         from mapcli.runs import parse_goal
         from mapcli.station import fit_demo as fit
 
-        settings = _settings(samples, time_base, wrench_topic, pose_topic, goal_topic)
+        settings = _settings(samples, time_base, wrench_topic, pose_topic, goal_topic, pose_tf)
         goal_pose = parse_goal(goal) if goal is not None else None
         result = fit(resolve_model_dir(model_dir), demo, name=name, settings=settings,
                      goal=goal_pose, jobs=jobs)
@@ -318,6 +334,9 @@ def train(
         "(leave-one-out); stored in the model and used by assess (default: p 0.5).")] = None,
     jobs: Jobs = None,
     recover: Recover = False,
+    pose_tf: Annotated[str | None, typer.Option(
+        metavar="PARENT:CHILD", help="Take the runs' pose from the TF chain PARENT -> CHILD "
+        "(default: as the demo was ingested); stored in the model for assess.")] = None,
     report: ReportDir = None,
     quiet: Quiet = False,
 ) -> None:
@@ -342,6 +361,7 @@ def train(
         from mapcli.model_store import resolve_model_dir
         from mapcli.station import train as fit
 
+        _check_pose_tf(pose_tf)
         examples = read_labels(labels) if labels is not None else []
         examples += [LabelledLog(p, SUCCESS) for p in success or []]
         examples += [LabelledLog(p, FAILURE) for p in failure or []]
@@ -354,7 +374,7 @@ def train(
         with _progress(len(examples), "features") as advance:
             summary = fit(resolve_model_dir(model_dir), examples, demo=demo,
                           kind=features, max_escape=max_escape, jobs=jobs, recover=recover,
-                          progress=advance)
+                          pose_tf=pose_tf, progress=advance)
     except MapcliError as error:
         _fail(error)
     from mapcli import tables
@@ -389,6 +409,9 @@ def assess(
     json_lines: Annotated[bool, typer.Option("--json", help="JSON Lines on stdout.")] = False,
     jobs: AssessJobs = None,
     recover: Recover = False,
+    pose_tf: Annotated[str | None, typer.Option(
+        metavar="PARENT:CHILD", help="Take the logs' pose from the TF chain PARENT -> CHILD "
+        "(default: the model's, from train or fit-demo --pose-tf).")] = None,
     report: ReportDir = None,
     labels: Annotated[Path | None, typer.Option(
         metavar="FILE", help="Assess the logs of a labels CSV (log,label[,demo]; as for "
@@ -427,6 +450,7 @@ def assess(
         from mapcli.model_store import resolve_model_dir
         from mapcli.station import AssessFailure, assess_logs, load_assessor
 
+        _check_pose_tf(pose_tf)
         labelled = _labelled_logs(ctx, logs, labels, min_accuracy, max_escape)
         if labelled is not None:
             logs = [_shown_path(example.path, labels) for example in labelled]
@@ -439,7 +463,7 @@ def assess(
             names = pictures_mod.report_names(logs)
             folder = pictures_mod.prepare_report_dir(report)
             pictures = [folder / name for name in names]
-        assessor = load_assessor(resolve_model_dir(model_dir), demo=demo)
+        assessor = load_assessor(resolve_model_dir(model_dir), demo=demo, pose_tf=pose_tf)
         line = assessor.threshold if threshold is None else threshold  # what decides
         drawer = (pictures_mod.AssessmentPictures(assessor, line) if report is not None
                   else None)

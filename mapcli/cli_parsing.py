@@ -105,6 +105,9 @@ WrenchTopic = Annotated[str | None, typer.Option(
     metavar="TOPIC", help="Wrench topic (default: by type).")]
 PoseTopic = Annotated[str | None, typer.Option(
     metavar="TOPIC", help="Pose topic (default: by type).")]
+PoseTf = Annotated[str | None, typer.Option(
+    metavar="PARENT:CHILD", help="Take the pose from the TF chain PARENT -> CHILD (/tf and "
+    "/tf_static) instead of a pose topic; `mapcli info LOG` shows the TF tree.")]
 GoalTopic = Annotated[str | None, typer.Option(
     metavar="TOPIC", help="Goal pose topic (default: a pose topic named *goal* or *target*).")]
 GoalOpt = Annotated[str | None, typer.Option(

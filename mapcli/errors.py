@@ -178,3 +178,8 @@ def naming(path: str | PathLike[str] | None) -> Iterator[None]:
         if named is exc:
             raise
         raise named from None
+
+
+class TfError(StreamError):
+    """A ``--pose-tf`` chain the log's TF tree cannot give (unknown or unconnected
+    frames, a chain static throughout, a gap in a moving edge)."""

@@ -11,7 +11,7 @@ alike, so none of them reaches into another for it (pictures draw the run that
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -30,11 +30,19 @@ class IngestSettings:
     wrench_topic: str | None = None
     pose_topic: str | None = None
     goal_topic: str | None = None
+    pose_tf: str | None = None  # "PARENT:CHILD": the pose is that TF chain (mapcli.logs.tf)
+
+    def to_dict(self) -> dict[str, Any]:
+        """As stored in a model; ``pose_tf`` only when set (older entries stay as they were)."""
+        data = asdict(self)
+        if self.pose_tf is None:
+            del data["pose_tf"]
+        return data
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> IngestSettings:
         return cls(**{k: data.get(k) for k in ("time_base", "wrench_topic", "pose_topic",
-                                                "goal_topic")},
+                                                "goal_topic", "pose_tf")},
                    samples=int(data.get("samples", DEFAULT_SAMPLES)))
 
 
@@ -57,7 +65,7 @@ def ingest(path: str | Path, settings: IngestSettings = IngestSettings(), *,
 
     streams = read_log(path, wrench_topic=settings.wrench_topic, pose_topic=settings.pose_topic,
                        goal_topic=settings.goal_topic, time_base=settings.time_base,
-                       recover=recover)
+                       recover=recover, pose_tf=settings.pose_tf)
     run = normalize_streams(streams, samples=settings.samples, goal=goal)
     return align_run(run, align_to) if align_to is not None else run
 

@@ -170,8 +170,15 @@ class ClassifierEntry:
     threshold: float = 0.5
     max_escape: float | None = None
     feature_choice: Mapping[str, Any] | None = None  # decision.KindChoice.to_dict()
+    pose_tf: str | None = None  # train --pose-tf: the TF chain the runs' pose came from
 
     def to_dict(self) -> dict[str, Any]:
+        data = self._to_dict()
+        if self.pose_tf is not None:  # the key only when set: older manifests stay as they were
+            data["pose_tf"] = self.pose_tf
+        return data
+
+    def _to_dict(self) -> dict[str, Any]:
         return {"file": self.file, "feature_kind": self.feature_kind,
                 "default_demo": self.default_demo, "trained_against": dict(self.trained_against),
                 "n_success": self.n_success, "n_failure": self.n_failure,
@@ -196,7 +203,8 @@ class ClassifierEntry:
                    max_escape=(None if data.get("max_escape") is None
                                else float(data["max_escape"])),
                    feature_choice=(dict(data["feature_choice"]) if isinstance(
-                       data.get("feature_choice"), dict) else None))
+                       data.get("feature_choice"), dict) else None),
+                   pose_tf=None if data.get("pose_tf") is None else str(data["pose_tf"]))
 
 
 @dataclass(frozen=True)

@@ -140,11 +140,11 @@ def fit_demo(model_dir: str | Path, source: str | Path, *, name: str = "default"
         now = utc_now()
         entry = DemoEntry(
             run=run_rel, wrench_model=model_rel, source=asdict(run.meta.source),
-            goal_source=run.meta.goal.source if run.meta.goal else None, ingest=asdict(settings),
+            goal_source=run.meta.goal.source if run.meta.goal else None, ingest=settings.to_dict(),
             n_steps=run.n_steps, scaling=asdict(scaling), kernel=KERNEL.name, fitted=now,
             axes=live if live != AXES else None)  # six-axis entries stay as they always were
         manifest = replace(manifest, created=manifest.created or now, updated=now,
-                           mapcli_version=__version__, ingest=asdict(settings),
+                           mapcli_version=__version__, ingest=settings.to_dict(),
                            demos={**manifest.demos, name: entry})
         stale = bool(manifest.classifier and name in manifest.classifier.trained_against)
         write_model(directory, manifest, files)
@@ -267,9 +267,16 @@ def _display_path(path: Path) -> str:
         return str(path)
 
 
+def with_pose_tf(demo: Demo, pose_tf: str | None) -> Demo:
+    """``demo`` whose runs take their pose from the TF chain ``pose_tf`` (None: as stored)."""
+    if pose_tf is None:
+        return demo
+    return replace(demo, settings=replace(demo.settings, pose_tf=pose_tf, pose_topic=None))
+
+
 def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str = "default",
           kind: str | None = None, max_escape: float | None = None, jobs: int | None = None,
-          recover: bool = False,
+          recover: bool = False, pose_tf: str | None = None,
           progress: Callable[[LabelledLog], None] | None = None) -> TrainSummary:
     """Train the Naive Bayes classifier on labelled reproductions (seed eqs. 7-8).
 
@@ -277,6 +284,9 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
     :func:`~mapcli.validation.station_feature_kinds` by
     :func:`~mapcli.validation.station_classifier` (what ``evaluate``'s ``mapcli`` row
     measures); ``max_escape``: the pass line (:func:`mapcli.decision.escape_threshold`).
+    ``pose_tf``: the reproductions' pose is this TF chain (``PARENT:CHILD``), whatever
+    the demo was ingested with; stored in the classifier entry, so ``assess`` reads
+    its logs the same way.
     """
     kinds = station_feature_kinds(kind)
     check_training_set(examples)
@@ -295,7 +305,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
         for example in examples:
             name = example.demo or demo
             if name not in demos:
-                demos[name] = load_demo(snapshot, name)
+                demos[name] = with_pose_tf(load_demo(snapshot, name), pose_tf)
                 check_same_axes(demos, snapshot.path)
             with naming(example.path):
                 run = prepare_run(example.path, demos[name], recover=recover)
@@ -342,7 +352,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
             loo_accuracy=float(np.mean((loo >= chosen.threshold)
                                        == (np.array(labels) == SUCCESS))),
             trained=now, threshold=chosen.threshold, max_escape=max_escape,
-            feature_choice=chosen.choice.to_dict())
+            feature_choice=chosen.choice.to_dict(), pose_tf=pose_tf)
         manifest = replace(snapshot.manifest, updated=now, classifier=classifier)
         write_model(directory, manifest, files)
     actual = np.array(labels) == SUCCESS
@@ -487,8 +497,12 @@ def run_reasons(demo: Demo, run: Run, success: SuccessBand | None = None
     return find_reasons(run_band(demo, run, success), wrench)
 
 
-def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor:
+def load_assessor(model_dir: str | Path, *, demo: str | None = None,
+                  pose_tf: str | None = None) -> Assessor:
     """Load and verify a trained model for assessment.
+
+    ``pose_tf``: read the logs' pose from this TF chain (``PARENT:CHILD``); None: the
+    chain the classifier was trained with (``train --pose-tf``), else the demo's settings.
 
     Raises:
         ModelError: no classifier yet, the demo re-fitted after training ("retrain"),
@@ -550,6 +564,7 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None) -> Assessor
                          f"{band.mean.shape[1]} axes but demo {name!r} has "
                          f"{loaded.model.n_steps} steps of {len(axes)}", path=snapshot.path,
                          hint=retrain)
+    loaded = with_pose_tf(loaded, pose_tf or entry.pose_tf)
     return Assessor(Path(model_dir), loaded, classifier, kind, threshold, band)
 
 

@@ -140,6 +140,8 @@ def _settings_text(ingest: Any) -> str:
     ingest = ingest or {}
     topics = [f"{role} {ingest[f'{role}_topic']}" for role in ("wrench", "pose", "goal")
               if ingest.get(f"{role}_topic")]
+    if ingest.get("pose_tf"):
+        topics.append(f"pose from TF {ingest['pose_tf']}")
     return (f"samples {ingest.get('samples', '-')}, time base "
             f"{ingest.get('time_base') or 'auto (header where present)'}, topics "
             f"{', '.join(topics) if topics else 'by type'}")
@@ -186,6 +188,8 @@ def model_info(console: Any, snapshot: Any, this_version: str = "") -> None:
     console.print(f"  training {c.n_success + c.n_failure} runs: {c.n_success} "
                   f"successes + {c.n_failure} failures")
     console.print(f"  accuracy {c.loo_accuracy:.1%} leave-one-out")
+    if c.pose_tf:
+        console.print(f"  pose     from TF {c.pose_tf} (train --pose-tf; assess reads logs so)")
     console.print(f"  trained  {c.trained} against "
                   f"{', '.join(sorted(trained_against)) or '-'}")
 
@@ -375,6 +379,25 @@ def log_info(console: Any, summary: Any) -> None:
             "none": "the final pose (no goal in the log: pass --goal)"}
     console.print(f"  goal from {goal.get(summary.goal_source, summary.goal_source)}")
     console.print(f"  time base {summary.time_base or '-'} ({summary.time_base_reason})")
+    if summary.tf is not None:
+        tf_tree(console, summary.tf)
+
+
+def tf_tree(console: Any, tree: Any) -> None:
+    """The TF tree of a log (a :class:`mapcli.logs.tf.TfTree`): one row per edge."""
+    table = _table("parent", "child", "kind", "count", "rate Hz", "topics")
+    for e in tree.edges:
+        table.add_row(e.parent, e.child, "static" if e.static else "dynamic", str(e.count),
+                      f"{e.rate_hz:.1f}" if e.rate_hz else "-", ", ".join(e.topics))
+    console.print(f"[bold]TF tree[/bold]: {len(tree.frames)} frames, {len(tree.edges)} edges")
+    console.print(table)
+    one = tree.suggestion()
+    leaves = tree.moving_leaves()
+    if one is not None:
+        console.print(f"  tool pose from TF: --pose-tf {one} (the one moving leaf frame)")
+    elif leaves:
+        console.print(f"  moving leaf frames: {', '.join(leaves)} (choose with --pose-tf "
+                      "PARENT:CHILD)")
 
 
 # --- assess --labels ------------------------------------------------------------------

@@ -28,10 +28,11 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from mapcli.errors import LogError, StreamError, UsageError
+from mapcli.errors import LogError, MapcliError, StreamError, UsageError
 from mapcli.logs.container import make_reader, open_checked, resolve_log_path
 from mapcli.logs.streams import (
     TIME_BASES,
@@ -46,6 +47,7 @@ from mapcli.logs.streams import (
     truncated,
     why_unrecoverable,
 )
+from mapcli.logs.tf import TfCollector, TfTree, parse_pose_tf
 from mapcli.logs.topics import (
     ChannelSummary,
     Pick,
@@ -107,11 +109,13 @@ class LogSummary:
     damage: str | None
     readable: int
     warnings: tuple[str, ...]
+    tf: TfTree | None = None  # the TF tree, when the log has TF topics
 
 
 def read_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None,
              pose_topic: str | None = None, goal_topic: str | None = None,
-             time_base: str | None = None, recover: bool = False) -> LogStreams:
+             time_base: str | None = None, recover: bool = False,
+             pose_tf: str | None = None) -> LogStreams:
     """Reads the wrench, pose and goal streams of one log.
 
     Args:
@@ -121,17 +125,26 @@ def read_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None,
             time), ``"header"`` or ``"log"``.
         recover: return the readable part of a damaged log instead of raising,
             and drop isolated non-finite wrench and pose messages (with a warning).
+        pose_tf: ``"PARENT:CHILD"``: the pose is that TF chain (:mod:`mapcli.logs.tf`),
+            not a pose topic.
 
     Raises:
         LogError: the file is missing, not MCAP, damaged (TruncatedLogError) or
             holds a malformed goal metadata record.
         StreamError: no usable wrench or pose stream, several and no flag, a
             flag that names no such stream, non-finite values or a zero
-            quaternion in a chosen stream.
+            quaternion in a chosen stream; TfError: a ``pose_tf`` chain the
+            log's TF cannot give.
     """
     if time_base not in (None, *TIME_BASES):
         raise UsageError(f"time base must be 'header' or 'log', not {time_base!r}",
                          hint="pass --time-base header or --time-base log")
+    frames = None
+    if pose_tf is not None:
+        if pose_topic is not None:
+            raise UsageError("--pose-tf and --pose-topic both name the pose",
+                             hint="pass one of them")
+        frames = parse_pose_tf(pose_tf)
     mcap_path = resolve_log_path(path)
     f, size, sha256 = open_checked(mcap_path)
     with f:
@@ -140,6 +153,16 @@ def read_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None,
         channels, shapes = channel_summaries(cat)
         selection = select_topics(channels, path=mcap_path, wrench_topic=wrench_topic,
                                   pose_topic=pose_topic, goal_topic=goal_topic)
+        no_pose = pose_topic is None and not any(c.has_pose and not c.goal_named
+                                                  for c in channels)
+        tf = TfCollector(mcap_path, cat) if frames is not None or (
+            selection.pose.error is not None and no_pose) else None
+        if frames is not None:  # the TF topics stand in for the pose topic
+            tf_topic = next((cat.channels[c].topic for c in sorted(tf.channels)), None) if tf \
+                else None
+            selection = replace(selection, pose=Pick("pose", tf_topic, f"--pose-tf {pose_tf}"))
+        elif tf is not None and tf.channels and cat.damage is None:
+            selection = _tf_hint(selection, read_tf_tree(tf, reader))
         if cat.damage is not None:  # advise --recover only where it can give a run
             too_few = why_unrecoverable(selection, channels)
             if too_few is None and selection.goal.error is not None:
@@ -150,17 +173,32 @@ def read_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None,
         by_topic = {c.topic: c for c in channels}
         roles = {pick.role: by_topic[pick.topic]
                  for pick in (selection.wrench, selection.pose, selection.goal)
-                 if pick.topic is not None}
-        sinks, cat = reader.read(
-            lambda: make_plans(reader.catalogue, shapes, mcap_path, roles))
+                 if pick.topic is not None and not (frames and pick.role == "pose")}
+
+        def build() -> tuple[dict[int, Any], dict[str, Any]]:
+            plans, built = make_plans(reader.catalogue, shapes, mcap_path, roles)
+            return ({**plans, **tf.consumers()} if frames and tf else plans), built
+
+        sinks, cat = reader.read(build)
     warnings = list(cat.notes)
     if cat.damage is not None:
-        too_few = too_few_to_recover({role: len(sinks[role].t_log) for role in ("wrench", "pose")})
+        counts: dict[str, int] = {role: len(sinks[role].t_log) for role in ("wrench", "pose")
+                                  if role in sinks}
+        if tf is not None and frames is not None:  # the transforms read, of every edge
+            counts["pose"] = sum(len(edge.t_log) for edge in tf.edges.values())
+        too_few = too_few_to_recover(counts)
         if too_few is not None or not recover:
             raise truncated(mcap_path, cat, too_few)
         warnings.append(f"damaged log ({cat.damage}); recovered the first "
                         f"{cat.message_count} readable messages")
+    chain = None
+    if frames is not None and tf is not None:
+        chain = tf.chain(*frames)
+        sinks["pose"] = chain.timing_sink(chain.info(by_topic))
     base = time_base_of(sinks, time_base, mcap_path, warnings)
+    if chain is not None:
+        warnings.extend(chain.warnings)
+        sinks["pose"] = chain.pose_sink(sinks["pose"].info, base)
     wrench = make_stream(sinks["wrench"], base, mcap_path, warnings, recover=recover)
     pose = make_stream(sinks["pose"], base, mcap_path, warnings, recover=recover)
 
@@ -183,6 +221,24 @@ def read_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None,
                       warnings=tuple(warnings), recovered=cat.damage is not None)
 
 
+def _tf_hint(selection: Selection, tree: TfTree | None) -> Selection:
+    """``selection`` with its failed pose pick saying which ``--pose-tf`` would work."""
+    error = selection.pose.error
+    if error is None or tree is None or not tree.edges:
+        return selection
+    better = StreamError(error.message, path=error.path, hint=tree.hint())
+    return replace(selection, pose=replace(selection.pose, reason=str(better), error=better))
+
+
+def read_tf_tree(tf: TfCollector, reader: Any) -> TfTree | None:
+    """The TF tree of a log (its TF channels decoded); None when they cannot be read."""
+    try:
+        reader.read(lambda: (tf.consumers(), None))
+    except MapcliError:
+        return None
+    return tf.tree()
+
+
 def inspect_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None,
                 pose_topic: str | None = None, goal_topic: str | None = None) -> LogSummary:
     """What is in a log and what :func:`read_log` would pick from it, without decoding it.
@@ -199,10 +255,15 @@ def inspect_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None
     mcap_path = resolve_log_path(path)
     f, size, sha256 = open_checked(mcap_path)
     with f:
-        cat = make_reader(f, size).catalogue
-    channels, _ = channel_summaries(cat)
-    selection = select_topics(channels, path=mcap_path, wrench_topic=wrench_topic,
-                              pose_topic=pose_topic, goal_topic=goal_topic)
+        reader = make_reader(f, size)
+        cat = reader.catalogue
+        channels, _ = channel_summaries(cat)
+        selection = select_topics(channels, path=mcap_path, wrench_topic=wrench_topic,
+                                  pose_topic=pose_topic, goal_topic=goal_topic)
+        tf = TfCollector(mcap_path, cat)
+        tree = read_tf_tree(tf, reader) if tf.channels and cat.damage is None else None
+    if pose_topic is None and not any(c.has_pose and not c.goal_named for c in channels):
+        selection = _tf_hint(selection, tree)
     goal, goal_source = selection.goal, "topic" if selection.goal.topic else "none"
     if goal.error is None and goal.topic is None:
         try:
@@ -228,4 +289,4 @@ def inspect_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None
         message_count=cat.message_count, channels=tuple(channels),
         wrench=selection.wrench, pose=selection.pose, goal=goal, goal_source=goal_source,
         time_base=base, time_base_reason=base_reason, damage=cat.damage,
-        readable=cat.message_count, warnings=tuple(cat.notes))
+        readable=cat.message_count, warnings=tuple(cat.notes), tf=tree)
