@@ -415,14 +415,15 @@ def test_chosen_channel_without_decoder(tmp_path: Path, demo: Arrays) -> None:
         read_log(path)  # picked by its type name, then it cannot be decoded
     assert str(error.value) == (
         f"{path}: cannot decode /ft_idl (geometry_msgs/msg/WrenchStamped): no decoder for message "
-        "encoding 'cdr' with schema encoding 'ros2idl'; use a ROS 2 (cdr), ROS 1 (ros1) or JSON "
-        "topic; pass --wrench-topic")
+        "encoding 'cdr' with schema encoding 'ros2idl'; use a ROS 2 (cdr), ROS 1 (ros1), "
+        "protobuf or JSON topic; pass --wrench-topic")
+    # Protobuf is decoded (tests/test_protobuf.py); a FileDescriptorSet without the type is not.
     proto = RawChannel("/pose_pb", "protobuf", "foxglove.PoseInFrame", "protobuf", b"\x0a\x00",
                        [(T0_NS, b"\x0a\x00")])
     path = write_ros2_log(tmp_path / "pb.mcap", **demo.kwargs(), extra_channels=[proto])
-    with pytest.raises(StreamError, match=r"--pose-topic /pose_pb: cannot decode /pose_pb "
-                                          r"foxglove.PoseInFrame 1: no decoder for message "
-                                          r"encoding 'protobuf'"):
+    with pytest.raises(StreamError, match=r"the schema of /pose_pb \(foxglove.PoseInFrame\) "
+                                          r"cannot be parsed: FileDescriptorSet for type "
+                                          r"foxglove.PoseInFrame is missing that schema"):
         read_log(path, pose_topic="/pose_pb")
 
 

@@ -223,7 +223,7 @@ BAD_LOGS: dict[str, tuple[LogBuilder, tuple[str, ...]]] = {
                                              "pass --recover")),
     "no_decoder": (_no_decoder, ("cannot decode /ft_sensor/wrench", "no decoder for message "
                                  "encoding 'cdr' with schema encoding 'ros2idl'",
-                                 "use a ROS 2 (cdr), ROS 1 (ros1) or JSON topic")),
+                                 "use a ROS 2 (cdr), ROS 1 (ros1), protobuf or JSON topic")),
     "nan": (_nan, ("1 of 500 messages on wrench topic /ft_sensor/wrench hold non-finite",
                    "message 41", "repair the log or record it again")),
     "inf": (_inf, ("1 of 100 messages on pose topic /robot/ee_pose hold non-finite",

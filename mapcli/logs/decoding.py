@@ -2,7 +2,8 @@
 
 :data:`DECODERS` holds, in order: the fixed-layout CDR reader
 (:mod:`mapcli.logs.cdr`, standard ``WrenchStamped``/``PoseStamped`` only), ROS 2
-(``mcap_ros2``), ROS 1 (``mcap_ros1``) and JSON. A factory returns None when it
+(``mcap_ros2``), ROS 1 (``mcap_ros1``), protobuf (``mcap_protobuf``, see
+:mod:`mapcli.logs.protobuf`) and JSON. A factory returns None when it
 does not apply to a channel; the first that applies builds the channel's
 :class:`ChannelDecoder`. Only the channels that are read get a decoder, so an
 unrelated schema that fails to parse never matters.
@@ -20,7 +21,7 @@ from typing import Any
 
 from mcap.records import Schema
 
-from mapcli.logs import cdr
+from mapcli.logs import cdr, protobuf
 from mapcli.logs.shapes import Path_, Shape
 
 Decoder = Callable[[bytes], Any]
@@ -28,7 +29,7 @@ Getter = Callable[[Any], tuple[float, ...]]
 StampGetter = Callable[[Any], int]
 
 #: (message encoding, schema encoding) pairs with a decoder; JSON needs no schema.
-DECODABLE = {("cdr", "ros2msg"), ("ros1", "ros1msg")}
+DECODABLE = {("cdr", "ros2msg"), ("ros1", "ros1msg"), (protobuf.ENCODING, protobuf.ENCODING)}
 
 
 class DecoderUnavailable(Exception):
@@ -130,6 +131,27 @@ def ros1(message_encoding: str, schema: Schema | None, shape: Shape) -> ChannelD
     return _from_shape("ros1", _ros_decode(message_encoding, schema), shape, message_encoding)
 
 
+def protobuf_(message_encoding: str, schema: Schema | None, shape: Shape
+              ) -> ChannelDecoder | None:
+    """Protobuf with a ``FileDescriptorSet`` schema, through ``mcap_protobuf``."""
+    if (message_encoding != protobuf.ENCODING or schema is None
+            or schema.encoding != protobuf.ENCODING):
+        return None
+    try:
+        decode = protobuf.message_decoder(schema.name, schema.data)
+        message = protobuf.descriptor_of(schema.name, schema.data)
+    except protobuf.BadDescriptor as exc:
+        raise SchemaUnusable(str(exc)) from exc
+    return ChannelDecoder(
+        name="protobuf", decode=decode,
+        wrench=None if shape.wrench is None else protobuf.values_getter(
+            message, shape.wrench, [f"{v}.{a}" for v in ("force", "torque") for a in "xyz"]),
+        pose=None if shape.pose is None else protobuf.values_getter(
+            message, shape.pose, [f"{shape.pose_fields[0]}.{a}" for a in "xyz"]
+            + [f"{shape.pose_fields[1]}.{a}" for a in "xyzw"]),
+        stamp=None if shape.stamp is None else protobuf.stamp_getter(shape.stamp))
+
+
 def json_(message_encoding: str, schema: Schema | None, shape: Shape) -> ChannelDecoder | None:
     """JSON, with or without a schema: ``json.loads``."""
     if message_encoding != "json":
@@ -137,7 +159,7 @@ def json_(message_encoding: str, schema: Schema | None, shape: Shape) -> Channel
     return _from_shape("json", json.loads, shape, message_encoding)
 
 
-DECODERS: list[DecoderFactory] = [fixed_layout_cdr, ros2, ros1, json_]
+DECODERS: list[DecoderFactory] = [fixed_layout_cdr, ros2, ros1, protobuf_, json_]
 """The decoder factories, in the order they are tried."""
 
 

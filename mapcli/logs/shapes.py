@@ -2,8 +2,9 @@
 
 A channel is classified from its schema alone, without decoding it: the
 top-level field lines of a ``ros2msg``/``ros1msg`` definition (e.g.
-``geometry_msgs/Wrench wrench``, ``std_msgs/Header header``), or the properties
-of a ``jsonschema``. A JSON channel whose schema says nothing (none, not a
+``geometry_msgs/Wrench wrench``, ``std_msgs/Header header``), the properties
+of a ``jsonschema``, or the message descriptor of a protobuf ``FileDescriptorSet``
+(:mod:`mapcli.logs.protobuf`). A JSON channel whose schema says nothing (none, not a
 jsonschema, or one listing no properties, such as ``{"type": "object"}``) is
 classified by the keys of its first few decoded messages
 (:func:`shape_from_json_messages`).
@@ -235,11 +236,15 @@ def shape_from_schema(message_encoding: str, schema: Schema | None) -> Shape | N
         return _json_shape(root, children)
     if schema is None:
         return NO_SHAPE
+    if message_encoding == "protobuf" and schema.encoding == "protobuf":
+        from mapcli.logs import protobuf  # which builds on this module's Shape
+
+        return protobuf.shape_of(schema.name, schema.data)
     definitions: dict[str, Fields] = {}
     if schema.encoding in ("ros2msg", "ros1msg"):
         try:
             definitions = parse_definitions(schema.name, schema.data.decode())
         except UnicodeDecodeError:
             definitions = {}
-    # Other schema encodings (ros2idl, protobuf...) are recognised by type name only.
+    # Other schema encodings (ros2idl...) are recognised by type name only.
     return _ros_shape(schema.name, definitions)

@@ -150,7 +150,7 @@ def make_plans(cat: Catalogue, shapes: dict[int, Shape], path: Path,
             decoder = make_decoder(channel.message_encoding, schema, shape)
         except DecoderUnavailable as exc:
             raise StreamError(f"cannot decode {label}: {exc}", path=path,
-                              hint=f"use a ROS 2 (cdr), ROS 1 (ros1) or JSON topic; "
+                              hint=f"use a ROS 2 (cdr), ROS 1 (ros1), protobuf or JSON topic; "
                               f"pass --{mine[0]}-topic") from exc
         except SchemaUnusable as exc:
             raise StreamError(f"the schema of {label} cannot be parsed: {exc}", path=path,

@@ -157,7 +157,7 @@ def _pick(role: str, channels: Sequence[ChannelSummary], *, path: Path, flag: st
             return fail(f"{option} {flag}: cannot decode {chosen.label}: no decoder for "
                         f"message encoding {chosen.message_encoding!r} with schema encoding "
                         f"{chosen.schema_encoding or 'none'!r}",
-                        "use a ROS 2 (cdr), ROS 1 (ros1) or JSON topic")
+                        "use a ROS 2 (cdr), ROS 1 (ros1), protobuf or JSON topic")
         if not fits(chosen):
             shape = "wrench (force/torque)" if role == "wrench" else "pose"
             judged = ""
