@@ -419,3 +419,57 @@ def test_posesinframe_with_several_poses_is_refused(tmp_path: Path, demo: Arrays
                    "in foxglove.PosesInFrame.poses, where mapcli reads exactly one)")
     assert not (tmp_path / "x.npz").exists()
 
+
+
+def test_foxglove_poses_without_timestamps_fall_back_to_log_time(tmp_path: Path,
+                                                                 demo: Arrays) -> None:
+    """Proto3 reads an unset timestamp as 0: zero stamps mean log time, as for ROS."""
+    from foxglove import channels as fc
+    from foxglove import messages as fm
+
+    context = foxglove.Context()
+    log = tmp_path / "unstamped.mcap"
+    with foxglove.open_mcap(log, context=context):
+        pose = fc.PoseInFrameChannel(POSE_TOPIC, context=context)
+        wrench = foxglove.Channel(WRENCH_TOPIC, schema=WRENCH_JSONSCHEMA, context=context)
+        wrench_rows, pose_rows = _rows(demo)
+        for t, v in wrench_rows:
+            sec, nsec = _sec_nsec(t)
+            wrench.log({"timestamp": {"sec": sec, "nsec": nsec},
+                        "force": dict(zip("xyz", v[:3].tolist(), strict=True)),
+                        "torque": dict(zip("xyz", v[3:].tolist(), strict=True))},
+                       log_time=t + LOG_DELAY_NS)
+        for t, v in pose_rows:
+            pose.log(fm.PoseInFrame(frame_id="base", pose=fm.Pose(
+                position=fm.Vector3(x=v[0], y=v[1], z=v[2]),
+                orientation=fm.Quaternion(x=v[3], y=v[4], z=v[5], w=v[6]))),
+                log_time=t + LOG_DELAY_NS)
+    streams = read_log(log)
+    assert streams.pose.time_base == streams.wrench.time_base == "log"
+    np.testing.assert_array_equal(streams.pose.t_ns, demo.pose_t_ns + LOG_DELAY_NS)
+    np.testing.assert_array_equal(streams.pose.values, demo.pose)
+    assert streams.warnings == (f"{len(demo.pose)} header stamps on {POSE_TOPIC} are zero; "
+                                "using log time for both streams",)
+
+
+def test_a_corrupt_protobuf_message_is_one_error_line(tmp_path: Path, demo: Arrays) -> None:
+    from helpers.writers import write_channels_log
+    from mcap.reader import make_reader
+
+    fox = write_foxglove_log(tmp_path / "fox.mcap", demo, goal=False)
+    with open(fox, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None
+        raw = []
+        for channel in summary.channels.values():
+            schema = summary.schemas[channel.schema_id]
+            messages = [(m.log_time, m.data) for _, c, m in reader.iter_messages()
+                        if c.id == channel.id]
+            if channel.topic == POSE_TOPIC:
+                messages[7] = (messages[7][0], b"\x0a\xff\xff\xff")  # a length past the end
+            raw.append(RawChannel(channel.topic, channel.message_encoding, schema.name,
+                                  schema.encoding, schema.data, messages))
+    log = write_channels_log(tmp_path / "corrupt.mcap", raw)
+    assert_trouble(run_mapcli("ingest", log, "-o", tmp_path / "x.npz"), str(log),
+                   "message 8 on /tcp_pose cannot be decoded", "the log is corrupt")
