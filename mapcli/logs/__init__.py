@@ -12,7 +12,9 @@ pick (for ``mapcli info``). The pipeline, one module per step:
 - :mod:`~mapcli.logs.topics`: what each channel carries, and topic selection;
 - :mod:`~mapcli.logs.shapes`: where a message keeps its wrench, pose and stamp;
 - :mod:`~mapcli.logs.decoding`: the ordered list of decoder factories (the
-  fixed-layout CDR reader of :mod:`~mapcli.logs.cdr` first, then ROS 2, ROS 1, JSON);
+  fixed-layout CDR reader of :mod:`~mapcli.logs.cdr` first, then ROS 2, ROS 1,
+  protobuf, JSON);
+- :mod:`~mapcli.logs.protobuf`: protobuf descriptors (Foxglove SDK logs): shapes and getters;
 - :mod:`~mapcli.logs.streams`: messages into checked arrays, time base, goal, recovery;
 - :mod:`~mapcli.logs.definitions`: the standard ROS message definitions and their parser.
 
