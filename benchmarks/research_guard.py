@@ -4,8 +4,9 @@ Runs ``mapcli evaluate`` in-process (its ``mapcli`` row, which applies the guard
 as ``assess`` does) with three rules swapped into :mod:`mapcli.decision`:
 
 * ``both`` (shipped, :func:`mapcli.decision.unlike_training`): flagged when on some
-  axis the feature is beyond ``UNLIKE_Z`` standard deviations of BOTH classes;
-* ``successes``: beyond ``UNLIKE_Z`` of the successes alone (the earlier rule);
+  axis the feature is beyond both classes' limits (``UNLIKE_Z`` sd, widened for a
+  class of few runs by :func:`mapcli.decision.unlike_limit`);
+* ``successes``: beyond ``UNLIKE_Z`` sd of the successes alone (the earlier rule);
 * ``none``: no guard.
 
     python benchmarks/research_guard.py CACHE_DIR /work/tune_seed1/*/dataset*
@@ -27,7 +28,7 @@ from mapcli.cli import app
 from mapcli.labels import SUCCESS
 
 
-def successes_only(naive_bayes: Any, features: np.ndarray, axes: Any) -> Any:
+def successes_only(naive_bayes: Any, features: np.ndarray, axes: Any, counts: Any) -> Any:
     row = naive_bayes.classes.index(SUCCESS)
     z = np.abs(np.asarray(features, dtype=float) - naive_bayes.theta[row]) / np.sqrt(
         naive_bayes.var[row])
@@ -38,7 +39,7 @@ def successes_only(naive_bayes: Any, features: np.ndarray, axes: Any) -> Any:
 def main(argv: list[str]) -> int:
     cache, datasets = argv[0], argv[1:]
     rules = {"both": decision.unlike_training, "successes": successes_only,
-             "none": lambda naive_bayes, features, axes: None}
+             "none": lambda naive_bayes, features, axes, counts: None}
     for name, rule in rules.items():
         decision.unlike_training = rule  # type: ignore[assignment]
         result = CliRunner().invoke(app, ["evaluate", *datasets, "--json", "--features",

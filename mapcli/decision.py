@@ -129,6 +129,7 @@ class StationClassifier:
     max_escape: float | None
     choice: KindChoice
     held_out_p: np.ndarray
+    class_counts: Mapping[str, int] = field(default_factory=dict)  # label -> training runs
 
     def p_success(self, features: np.ndarray) -> np.ndarray:
         """p(success) of feature rows (n, n_axes) of :attr:`kind`. (n,)"""
@@ -138,9 +139,9 @@ class StationClassifier:
         """The verdicts ``assess`` gives feature rows (n, n_axes): p(success) at or above
         the pass line and not :func:`unlike_training`. (n,) bool"""
         axes = [str(k) for k in range(np.asarray(features).shape[1])]
-        return np.array([p >= self.threshold and unlike_training(self.naive_bayes, row, axes)
-                         is None for p, row in zip(self.p_success(features), features,
-                                                   strict=True)])
+        return np.array([p >= self.threshold and unlike_training(
+            self.naive_bayes, row, axes, self.class_counts) is None
+            for p, row in zip(self.p_success(features), features, strict=True)])
 
 
 def fit_station_classifier(features: Mapping[str, np.ndarray], labels: Sequence[str], *,
@@ -174,47 +175,72 @@ def fit_station_classifier(features: Mapping[str, np.ndarray], labels: Sequence[
     threshold = 0.5 if max_escape is None else escape_threshold(loo, labels, max_escape)
     return StationClassifier(choice.kind, fit_naive_bayes(np.asarray(features[choice.kind]),
                                                           labels),
-                             threshold, max_escape, choice, loo)
+                             threshold, max_escape, choice, loo,
+                             {label: labels.count(label) for label in set(labels)})
 
 
 UNLIKE_Z = 6.0
-"""A run whose feature on some axis lies more than this many standard deviations from
-the training successes' mean AND from the training failures' mean (each in its own
-class's spread) is outside everything the model has seen on that axis: it is never
-passed, whatever Naive Bayes says (out there its tails decide by which class has the
-wider spread, not by any evidence). A run far from the successes but within the
-failures' spread is left to Naive Bayes, which weighs it against the failures. Chosen
-on the tuning seed (held-out, ``residual``): at 6 no held-out success of 110 was
-flagged within a dataset (at 4, 4.5 % were). There this rule and "far from the
-successes alone" give the same verdicts on every protocol
-(``benchmarks/research_guard.py``); the rule asks for both because a run among the
-failures is evidence Naive Bayes can weigh, not the unknown."""
+"""A run whose feature on some axis lies beyond what a class's training runs allow, for
+the training successes AND for the training failures, is outside everything the model
+has seen on that axis: it is never passed, whatever Naive Bayes says (out there its
+tails decide by which class has the wider spread, not by any evidence). A run far from
+the successes but within the failures' spread is left to Naive Bayes, which weighs it
+against the failures.
+
+"Beyond what a class allows" is a deviation as rare as ``UNLIKE_Z`` standard deviations
+of a normal (two-sided tail :data:`UNLIKE_TAIL`, about 2e-9) under the class's Student-t
+prediction interval of its n training runs (:func:`unlike_limit`): with many runs that is
+about 6 sd, with 10 about 26 and with 3 it never fires, because 3 runs cannot say
+where a class ends (measured: with the ``transient`` default a toy station of 3 + 3
+runs put a good run 6-7 sd from both classes on an axis carrying only sensor noise).
+
+Chosen on the tuning seed (held-out, ``residual``): at 6 sd no held-out success of 110
+was flagged within a dataset (at 4, 4.5 % were); the rule asks for both classes because
+a run among the failures is evidence Naive Bayes can weigh, not the unknown
+(``benchmarks/research_guard.py`` compares the rules)."""
+
+UNLIKE_TAIL = math.erfc(UNLIKE_Z / math.sqrt(2.0))
+"""Two-sided tail probability of a normal deviate beyond :data:`UNLIKE_Z` sd."""
+
+
+def unlike_limit(n: int) -> float:
+    """How many of a class's (maximum-likelihood) standard deviations a feature must lie
+    from the class mean to be beyond it, for a class of ``n`` training runs: the Student-t
+    prediction bound ``t_(n-1) * sqrt((1 + 1/n) n / (n - 1))`` at :data:`UNLIKE_TAIL`
+    (about 6.7 at n = 100, 26 at 10, 3.2e4 at 3); infinite below 2 runs."""
+    if n < 2:
+        return math.inf
+    from scipy.special import stdtrit
+
+    return float(stdtrit(n - 1, 1.0 - 0.5 * UNLIKE_TAIL)) * math.sqrt((1 + 1 / n) * n / (n - 1))
 
 
 @dataclass(frozen=True)
 class Unlike:
-    """Why a run is unlike every training run: the axis, and how many standard
-    deviations its feature lies from the successes' and from the failures' mean."""
+    """Why a run is unlike every training run: the feature, and how many standard
+    deviations it lies from the successes' and from the failures' mean."""
 
     axis: str
     z_success: float
     z_failure: float
 
 
-def unlike_training(naive_bayes: Any, features: np.ndarray,
-                    axes: Sequence[str]) -> Unlike | None:
-    """The axis on which the run is farthest outside both classes (the largest of
-    ``min(z_success, z_failure)``) when that is beyond :data:`UNLIKE_Z`, else None.
+def unlike_training(naive_bayes: Any, features: np.ndarray, axes: Sequence[str],
+                    class_counts: Mapping[str, int]) -> Unlike | None:
+    """The feature on which the run is farthest beyond both classes (the largest of
+    ``min_c z_c / unlike_limit(n_c)``) when that exceeds 1, else None.
 
     Args:
         naive_bayes: the fitted :class:`mapcli.classifier.NaiveBayes` (two classes).
-        features: (n_axes,) one run's features, in ``axes`` order.
+        features: (n_features,) one run's features, named by ``axes``.
+        class_counts: label -> training runs of that class.
     """
     x = np.asarray(features, dtype=float)
-    z = np.abs(x - naive_bayes.theta) / np.sqrt(naive_bayes.var)   # (2, n_axes)
-    outside = z.min(axis=0)
-    k = int(np.argmax(outside))
-    if not outside[k] > UNLIKE_Z:
+    z = np.abs(x - naive_bayes.theta) / np.sqrt(naive_bayes.var)   # (2, n_features)
+    limits = np.array([[unlike_limit(int(class_counts.get(c, 0)))] for c in naive_bayes.classes])
+    beyond = (z / limits).min(axis=0)
+    k = int(np.argmax(beyond))
+    if not beyond[k] > 1.0:
         return None
     good = naive_bayes.classes.index(SUCCESS)
     return Unlike(str(axes[k]), float(z[good, k]), float(z[1 - good, k]))

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import functools
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -440,6 +440,7 @@ class Assessor:
     feature_kind: str
     threshold: float = 0.5   # the model's pass line (train, --max-escape)
     success_band: SuccessBand | None = None  # the training successes' band (``band`` kind)
+    class_counts: Mapping[str, int] = field(default_factory=dict)  # label -> training runs
 
     def assess(self, path: str | Path, *, threshold: float | None = None,
                jobs: int | None = None, recover: bool = False) -> Assessment:
@@ -459,7 +460,8 @@ class Assessor:
         line, source = ((self.threshold, "model") if threshold is None
                         else (float(threshold), "--threshold"))
         unlike = unlike_training(self.classifier, features,
-                                 feature_names(self.feature_kind, self.demo.axes))
+                                 feature_names(self.feature_kind, self.demo.axes),
+                                 self.class_counts)
         review = unlike_text(unlike) if unlike is not None and p >= line else None
         if review is not None:
             warnings.append(review)
@@ -572,7 +574,9 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None,
                          f"{loaded.model.n_steps} steps of {len(axes)}", path=snapshot.path,
                          hint=retrain)
     loaded = with_pose_tf(loaded, pose_tf or entry.pose_tf)
-    return Assessor(Path(model_dir), loaded, classifier, kind, threshold, band)
+    labels = [str(label) for label in payload.get("labels", [])]
+    counts = {label: labels.count(label) for label in set(labels)}
+    return Assessor(Path(model_dir), loaded, classifier, kind, threshold, band, counts)
 
 
 def _success_band(payload: Any, model_dir: Path) -> SuccessBand:

@@ -20,6 +20,8 @@ from helpers.toy import snap_fit_arrays
 from helpers.writers import write_ros2_log
 
 LIVE = ["fx", "fy", "fz"]
+# the default kind (transient): per live axis its residual, then the rises, then the drops
+FEATURES = [*LIVE, *(f"{a} rise" for a in LIVE), *(f"{a} drop" for a in LIVE)]
 AXES_LINE = "fx fy fz (tx ty tz constant in the demo, not modelled)"
 SAMPLES = "40"
 
@@ -137,8 +139,9 @@ def test_fit_demo_records_the_live_axes(model: Path) -> None:
     assert [gp["axis"] for gp in payload["axes"]] == LIVE
     classifier = joblib.load(model / "classifier.joblib")
     assert classifier["axes"] == LIVE
-    assert np.asarray(classifier["features"]).shape == (6, 3)
-    assert np.asarray(classifier["naive_bayes"]["theta"]).shape == (2, 3)
+    assert classifier["feature_kind"] == "transient"
+    assert np.asarray(classifier["features"]).shape == (6, len(FEATURES))
+    assert np.asarray(classifier["naive_bayes"]["theta"]).shape == (2, len(FEATURES))
 
 
 def test_info_names_the_modelled_axes(model: Path) -> None:
@@ -152,7 +155,7 @@ def test_assess_gives_verdicts_on_the_live_axes(model: Path, logs: Path) -> None
     assert ok.returncode == 0, ok.stderr
     record = json.loads(ok.stdout)
     assert record["verdict"] == "pass" and record["p_success"] >= 0.5
-    assert list(record["features"]) == LIVE
+    assert list(record["features"]) == FEATURES
     assert record["warnings"] == []
     bad = run_mapcli("assess", "-m", model, "--json", logs / "new_bad.mcap")
     assert bad.returncode == 1, bad.stderr
@@ -196,7 +199,7 @@ def test_a_run_with_signal_on_an_unmodelled_axis_is_assessed_with_a_note(
     result = run_mapcli("assess", "-m", model, "--json", logs / "six_axis.mcap")
     assert result.returncode == 0, result.stderr
     record = json.loads(result.stdout)
-    assert record["verdict"] == "pass" and list(record["features"]) == LIVE
+    assert record["verdict"] == "pass" and list(record["features"]) == FEATURES
     assert record["warnings"] == ["wrench axes tx ty tz carry signal in this run but were "
                                   "constant in the demo: not assessed"]
 
@@ -265,5 +268,5 @@ def test_report_pictures_of_a_three_axis_model(model: Path, logs: Path, tmp_path
     assessment = assessor.assess(logs / "new_ok.mcap", jobs=1)
     view = assessment_view(assessor, assessment, threshold=0.5)
     assert view.band.axes == tuple(LIVE) and view.band.mean.shape == (int(SAMPLES), 3)
-    assert view.run_wrench.shape == (int(SAMPLES), 3) and view.votes.shape == (3,)
+    assert view.run_wrench.shape == (int(SAMPLES), 3) and view.votes.shape == (len(FEATURES),)
     assert training_set(model).axes == tuple(LIVE)

@@ -162,41 +162,53 @@ def test_train_reports_its_choice_and_info_shows_it(toy_model, tmp_path):
 
 def test_a_run_outside_both_classes_is_flagged_on_its_farthest_axis() -> None:
     from mapcli.classifier import fit_naive_bayes
-    from mapcli.decision import UNLIKE_Z, unlike_text, unlike_training
+    from mapcli.decision import unlike_limit, unlike_text, unlike_training
 
     rng = np.random.default_rng(7)
     labels = [SUCCESS] * 10 + [FAILURE] * 10
+    counts = {SUCCESS: 10, FAILURE: 10}
     x = np.r_[rng.normal(0.0, 1.0, (10, 3)), rng.normal(3.0, 1.0, (10, 3))]
     nb = fit_naive_bayes(x, labels)
     good, bad = nb.classes.index(SUCCESS), nb.classes.index(FAILURE)
     mean, sd = nb.theta[good], np.sqrt(nb.var[good])
-    assert unlike_training(nb, mean, ("fx", "fy", "fz")) is None
-    far = mean.copy()
-    far[1] -= (UNLIKE_Z + 1.0) * sd[1]          # far on the side away from the failures
-    unlike = unlike_training(nb, far, ("fx", "fy", "fz"))
+    names = ("fx", "fy", "fz")
+    assert unlike_training(nb, mean, names, counts) is None
+    limit = unlike_limit(10)
+    near, far = mean.copy(), mean.copy()
+    near[1] -= (limit - 1.0) * sd[1]   # far by a normal's standards, not by 10 runs'
+    far[1] -= (limit + 1.0) * sd[1]    # on the side away from the failures
+    assert unlike_training(nb, near, names, counts) is None
+    unlike = unlike_training(nb, far, names, counts)
     assert unlike is not None and unlike.axis == "fy"
-    assert unlike.z_success == pytest.approx(UNLIKE_Z + 1.0)
+    assert unlike.z_success == pytest.approx(limit + 1.0)
     assert unlike.z_failure == pytest.approx(abs(far[1] - nb.theta[bad, 1])
                                              / np.sqrt(nb.var[bad, 1]))
     assert nb.p_success(far[None])[0] > 0.5    # what Naive Bayes alone would pass
-    assert "fy feature 7 sd from the successes'" in unlike_text(unlike)
+    assert f"fy feature {limit + 1.0:.0f} sd from the successes'" in unlike_text(unlike)
+
+
+def test_the_limit_is_six_sd_for_many_runs_and_never_for_three() -> None:
+    from mapcli.decision import UNLIKE_Z, unlike_limit
+
+    assert unlike_limit(10 ** 7) == pytest.approx(UNLIKE_Z, rel=1e-3)
+    assert unlike_limit(100) > unlike_limit(1000) > UNLIKE_Z
+    assert unlike_limit(3) > 1e4 and unlike_limit(1) == np.inf
 
 
 def test_a_run_far_from_the_successes_but_among_the_failures_is_left_to_naive_bayes() -> None:
     from mapcli.classifier import fit_naive_bayes
-    from mapcli.decision import UNLIKE_Z, unlike_training
+    from mapcli.decision import unlike_limit, unlike_training
 
     rng = np.random.default_rng(8)
-    labels = [SUCCESS] * 10 + [FAILURE] * 10
-    # successes tight on fz, failures spread widely: a run 8 success-sd away sits
-    # well inside the failures, so it is not "unlike every training run"
-    x = np.r_[rng.normal(0.0, 0.05, (10, 3)), rng.normal(0.0, 2.0, (10, 3))]
+    labels = [SUCCESS] * 40 + [FAILURE] * 40
+    # successes tight on fz, failures spread widely: a run far beyond the successes'
+    # limit sits well inside the failures, so it is not "unlike every training run"
+    x = np.r_[rng.normal(0.0, 0.05, (40, 3)), rng.normal(0.0, 3.0, (40, 3))]
     nb = fit_naive_bayes(x, labels)
     good = nb.classes.index(SUCCESS)
     run = nb.theta[good].copy()
-    run[2] += 8.0 * np.sqrt(nb.var[good, 2])
-    assert UNLIKE_Z < 8.0
-    assert unlike_training(nb, run, ("fx", "fy", "fz")) is None
+    run[2] += (unlike_limit(40) + 2.0) * np.sqrt(nb.var[good, 2])
+    assert unlike_training(nb, run, ("fx", "fy", "fz"), {SUCCESS: 40, FAILURE: 40}) is None
     assert nb.p_success(run[None])[0] < 0.5    # and Naive Bayes fails it on its own
 
 
