@@ -26,8 +26,9 @@ import json
 import os
 import sys
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated, Any, NoReturn
+from typing import Annotated, Any, NoReturn, TypeVar
 
 import typer
 from typer._click import exceptions as click_errors  # typer >= 0.29 vendors click here
@@ -36,6 +37,7 @@ from mapcli import __version__
 from mapcli.cli_parsing import (
     AssessCommand,
     AssessJobs,
+    ClusterOpt,
     Command,
     GoalOpt,
     GoalTopic,
@@ -46,6 +48,7 @@ from mapcli.cli_parsing import (
     Recover,
     ReportDir,
     Samples,
+    ShipLogs,
     TimeBase,
     WrenchTopic,
     at_least,
@@ -58,6 +61,7 @@ from mapcli.errors import EXIT_TROUBLE, MapcliError, UsageError
 
 EXIT_FAILED = 1
 EXIT_BUG = 3
+_R = TypeVar("_R")
 
 app = typer.Typer(
     name="mapcli",
@@ -388,6 +392,8 @@ def assess(
         "(default: the model's pass line, 0.5 unless trained with --max-escape).")] = None,
     json_lines: Annotated[bool, typer.Option("--json", help="JSON Lines on stdout.")] = False,
     jobs: AssessJobs = None,
+    cluster: ClusterOpt = None,
+    ship_logs: ShipLogs = False,
     recover: Recover = False,
     report: ReportDir = None,
     labels: Annotated[Path | None, typer.Option(
@@ -443,6 +449,7 @@ def assess(
         line = assessor.threshold if threshold is None else threshold  # what decides
         drawer = (pictures_mod.AssessmentPictures(assessor, line) if report is not None
                   else None)
+        workers = _connect(cluster, ship_logs)
     except MapcliError as error:
         _fail(error)
     from mapcli import tables
@@ -456,9 +463,10 @@ def assess(
     trouble = False
     quiet_check = labelled is not None and _State.quiet  # -q --labels: the summary only
     table = None if json_lines or quiet_check else tables.AssessTable(_console())
-    with _progress(len(logs), "assess") as advance:
-        for i, result in enumerate(assess_logs(assessor, logs, threshold=threshold, jobs=jobs,
-                                               recover=recover)):
+    with _closing(workers), _progress(len(logs), "assess") as advance:
+        for i, result in enumerate(_on_cluster(assess_logs(
+                assessor, logs, threshold=threshold, jobs=jobs, recover=recover,
+                cluster=workers))):
             results.append(result)
             for warning in getattr(result, "warnings", ()):
                 _info(f"Warning: {result.log}: {warning}")
@@ -488,6 +496,32 @@ def assess(
         raise typer.Exit(EXIT_TROUBLE)
     if any(r.verdict == "fail" for r in results):  # type: ignore[union-attr]
         raise typer.Exit(EXIT_FAILED)
+
+
+def _connect(address: str | None, ship_logs: bool) -> Any:
+    """The cluster of ``--cluster`` (None without it), connected and checked."""
+    if address is None:
+        if ship_logs:
+            raise UsageError("--ship-logs needs --cluster ADDRESS",
+                             hint="it sends the logs to a cluster's workers")
+        return None
+    from mapcli.cluster import connect
+
+    return connect(address, ship_logs=ship_logs)
+
+
+def _closing(cluster: Any) -> Any:
+    from contextlib import nullcontext
+
+    return nullcontext() if cluster is None else cluster
+
+
+def _on_cluster(results: Iterator[_R]) -> Iterator[_R]:
+    """The results; a cluster lost mid-batch ends the command with its one line."""
+    try:
+        yield from results
+    except MapcliError as error:
+        _fail(error)
 
 
 def _labelled_logs(ctx: Any, logs: list[Path] | None, labels: Path | None,
@@ -571,6 +605,8 @@ def evaluate(
     cache: Annotated[Path | None, typer.Option(
         metavar="DIR", help="Folder caching per-run features across invocations.")] = None,
     jobs: Jobs = None,
+    cluster: ClusterOpt = None,
+    ship_logs: ShipLogs = False,
     quiet: Quiet = False,
 ) -> None:
     """Measure accuracy per dataset, protocol and feature kind, beside the seed's numbers.
@@ -607,8 +643,10 @@ def evaluate(
         methods = list(method_names(kinds, baselines))
         loaded = [load_dataset(d) for d in datasets]
         total = sum(len(d.logs) for d in loaded)
-        with _progress(total, "fitting runs") as advance:
-            data = [featurize(d, jobs=jobs, cache=cache, progress=advance) for d in loaded]
+        with _closing(_connect(cluster, ship_logs)) as workers, \
+                _progress(total, "fitting runs") as advance:
+            data = [featurize(d, jobs=jobs, cache=cache, progress=advance, cluster=workers)
+                    for d in loaded]
         results = EvaluationTables(run_protocols(data, protocols=protocols, methods=methods,
                                                  folds=folds), corpus=corpus, folds=folds)
     except MapcliError as error:

@@ -123,6 +123,14 @@ AssessJobs = Annotated[int | None, typer.Option(
     "--jobs", "-j", metavar="N", callback=at_least(1),
     help="Parallel GP fits over the six axes; with 8 or more logs, one worker process per "
     "job instead (default: all cores).")]
+ClusterOpt = Annotated[str | None, typer.Option(
+    "--cluster", metavar="tcp://HOST:PORT",
+    help="Send the per-log work to this Dask scheduler's workers (needs mapcli[cluster]; "
+    "the workers need the same mapcli installed and read each log at its absolute path, "
+    "on storage they share, unless --ship-logs).")]
+ShipLogs = Annotated[bool, typer.Option(
+    "--ship-logs", help="With --cluster: send each log's bytes to the workers instead of "
+    "having them read its path.")]
 Recover = Annotated[bool, typer.Option(
     help="Use what can be read of a damaged (e.g. truncated) log, flagged as recovered; "
     "drop isolated NaN/inf samples, with a warning.")]

@@ -168,6 +168,11 @@ class ReportError(MapcliError):
     """A report picture that cannot be drawn or written."""
 
 
+class ClusterError(MapcliError):
+    """A Dask cluster (``--cluster``) that cannot be used: ``distributed`` missing, the
+    scheduler unreachable, or workers without this mapcli."""
+
+
 @contextmanager
 def naming(path: str | PathLike[str] | None) -> Iterator[None]:
     """Lets an error raised without a file (e.g. a :class:`FitError`) name ``path``."""

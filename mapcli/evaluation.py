@@ -48,6 +48,7 @@ from mapcli import __version__, validation
 from mapcli.alignment import align_run
 from mapcli.band import band_predict, residuals, stack
 from mapcli.baselines import DtwNearestNeighbour, EnvelopeCheck, MajorityClass, trivial_features
+from mapcli.cluster import Cluster
 from mapcli.demos import Demo, check_sensor
 from mapcli.errors import LabelsError, UsageError, naming
 from mapcli.features import FEATURE_KINDS, LABEL_FREE_KINDS, similarity_features
@@ -169,9 +170,13 @@ def _file_sha(path: Path) -> str:
 
 def featurize(dataset: Dataset, *, settings: IngestSettings = IngestSettings(),
               jobs: int | None = None, cache: Path | None = None,
-              progress: Callable[[], None] | None = None) -> FeaturizedDataset:
+              progress: Callable[[], None] | None = None,
+              cluster: Cluster | None = None) -> FeaturizedDataset:
     """Fit the demo (its live axes, as ``fit-demo``) and every reproduction once (on the
     demo's axes, as ``train``); compute all feature kinds and the trivial baseline's inputs.
+
+    With a ``cluster`` (:mod:`mapcli.cluster`) the reproductions not in the cache are
+    fitted there (one thread each); the demo is fitted here.
 
     Raises:
         SensorFaultError: a run's axis is dead where the demo's is live (as ``train``).
@@ -188,17 +193,22 @@ def featurize(dataset: Dataset, *, settings: IngestSettings = IngestSettings(),
     rows: dict[str, list[np.ndarray]] = {kind: [] for kind in (*LABEL_FREE_KINDS, "wrench",
                                                                "duration", "peak", "band_r",
                                                                "band_v")}
-    for log in dataset.logs:
+    cache_files = [None if cache is None else
+                   cache / f"{_cache_key(_file_sha(log), demo_sha, settings)}.npz"
+                   for log in dataset.logs]
+    cached = [f is not None and f.exists() for f in cache_files]
+    fitted = (iter(()) if cluster is None else  # the cluster's, in order, as they come
+              cluster.map_logs(_log_entry, demo,
+                               [log for log, hit in zip(dataset.logs, cached, strict=True)
+                                if not hit]))
+    for log, cache_file, hit in zip(dataset.logs, cache_files, cached, strict=True):
         entry = None
-        cache_file = None
-        if cache is not None:
-            cache_file = cache / f"{_cache_key(_file_sha(log), demo_sha, settings)}.npz"
-            if cache_file.exists():
-                with np.load(cache_file) as data:
-                    entry = {name: data[name] for name in data.files}
-        if entry is None:
-            with naming(log):
-                entry = _features_of(demo, *_raw_and_aligned(log, demo), jobs)
+        if hit:
+            assert cache_file is not None
+            with np.load(cache_file) as data:
+                entry = {name: data[name] for name in data.files}
+        else:
+            entry = next(fitted) if cluster is not None else _log_entry(demo, log, jobs=jobs)
             if cache_file is not None:
                 cache_file.parent.mkdir(parents=True, exist_ok=True)
                 tmp = cache_file.with_suffix(".tmp.npz")
@@ -215,6 +225,14 @@ def featurize(dataset: Dataset, *, settings: IngestSettings = IngestSettings(),
                              peaks=np.vstack(rows["peak"])[:, columns], axes=demo.axes,
                              residuals=np.stack(rows["band_r"]),
                              residual_var=np.stack(rows["band_v"]))
+
+
+def _log_entry(demo: Demo, log: Path, given: str | None = None, *, jobs: int | None = 1
+               ) -> dict[str, np.ndarray]:
+    """One reproduction's cache entry (:func:`_features_of`), its errors naming
+    ``given`` (default: ``log``)."""
+    with naming(given or log):
+        return _features_of(demo, *_raw_and_aligned(log, demo), jobs)
 
 
 def _raw_and_aligned(log: Path, demo: Demo) -> tuple[Run, Run]:

@@ -30,6 +30,7 @@ import numpy as np
 from mapcli import __version__
 from mapcli.band import SuccessBand, band_features, band_predict, fit_band, residuals, stack
 from mapcli.classifier import NaiveBayes
+from mapcli.cluster import Cluster, as_given
 from mapcli.decision import KindChoice, unlike_successes, unlike_text
 from mapcli.demos import (
     Demo,
@@ -573,9 +574,13 @@ PARALLEL_MIN_LOGS = 8
 
 def assess_logs(assessor: Assessor, logs: Iterable[str | Path], *,
                 threshold: float | None = None,
-                jobs: int | None = None, recover: bool = False
+                jobs: int | None = None, recover: bool = False,
+                cluster: Cluster | None = None
                 ) -> Iterator[Assessment | AssessFailure]:
     """Assess each log, in order; a bad log yields an :class:`AssessFailure` and the rest go on.
+
+    With a ``cluster`` (:mod:`mapcli.cluster`), every log is assessed there, one thread
+    per log, whatever their number; results are as local, in order.
 
     With ``jobs`` >= 2 (default: the number of cores) and at least
     :data:`PARALLEL_MIN_LOGS` logs, the logs are assessed by ``jobs`` forked worker
@@ -585,6 +590,10 @@ def assess_logs(assessor: Assessor, logs: Iterable[str | Path], *,
     only ``elapsed_s`` differs. Off Linux the logs are assessed one by one.
     """
     logs = list(logs)
+    if cluster is not None:
+        task = functools.partial(_assess_as, threshold=threshold, recover=recover)
+        yield from cluster.map_logs(task, assessor, logs)
+        return
     workers = min(job_count(jobs), len(logs))
     if workers < 2 or len(logs) < PARALLEL_MIN_LOGS or not can_fork():
         for log in logs:
@@ -601,3 +610,13 @@ def _assess_or_fail(assessor: Assessor, log: str | Path, *, threshold: float | N
         return assessor.assess(log, threshold=threshold, jobs=jobs, recover=recover)
     except MapcliError as exc:
         return AssessFailure(str(log), str(exc))
+
+
+def _assess_as(assessor: Assessor, path: Path, given: str, *, threshold: float | None,
+               recover: bool) -> Assessment | AssessFailure:
+    """On a cluster worker: assess the log at ``path``, named ``given`` as locally."""
+    result = _assess_or_fail(assessor, path, threshold=threshold, jobs=1, recover=recover)
+    if isinstance(result, AssessFailure):
+        return AssessFailure(given, as_given(result.error, path, given))
+    return replace(result, log=given,
+                   warnings=tuple(as_given(w, path, given) for w in result.warnings))
