@@ -31,6 +31,7 @@ station -> CLI (docs/architecture.md). Every module:
     demos         a fitted demo: its record, stored form, and features against it
     station       fit-demo, train and assess as library calls
     pool          forked worker processes for a batch of logs (Linux)
+    cluster       per-log work on a Dask cluster's workers (``--cluster``, mapcli[cluster])
     evaluation    ``mapcli evaluate``: the seed's protocols over datasets, cached features
   CLI and presentation
     cli           the thin command-line layer over all of the above (the only printer)

@@ -618,5 +618,8 @@ def _assess_as(assessor: Assessor, path: Path, given: str, *, threshold: float |
     result = _assess_or_fail(assessor, path, threshold=threshold, jobs=1, recover=recover)
     if isinstance(result, AssessFailure):
         return AssessFailure(given, as_given(result.error, path, given))
-    return replace(result, log=given,
+    run = result.run
+    if run is not None and run.meta.source.path == str(path):  # as a report would show it
+        run = replace(run, meta=replace(run.meta, source=replace(run.meta.source, path=given)))
+    return replace(result, log=given, run=run,
                    warnings=tuple(as_given(w, path, given) for w in result.warnings))
