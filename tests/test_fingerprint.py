@@ -16,7 +16,8 @@ def test_every_module_that_computes_features_is_fingerprinted_and_what_acts_afte
     assert all(name.split("/")[0] in {
         "cli.py", "cli_parsing.py", "__main__.py", "tables.py", "pictures.py", "metrics.py",
         "sim", "decision.py", "validation.py", "classifier.py", "baselines.py", "reasons.py",
-        "labels.py", "model_store.py", "safe_joblib.py", "station.py", "pool.py"}
+        "labels.py", "model_store.py", "safe_joblib.py", "station.py", "pool.py",
+        "cluster.py"}
         for name in left_out)
     assert {"logs/cdr.py", "model/gp.py", "ingest.py", "band.py", "demos.py"} <= hashed
     # an edit to the classifier or the decision rules re-scores, it does not refit
