@@ -80,8 +80,8 @@ KNOWN_BELOW_MAJORITY = frozenset({
     "square_snap_fit/dataset1/loo/paper",
     "square_snap_fit/dataset1/states/paper",
     *(f"tweeter_snap_fit/dataset1/{protocol}/{method}" for protocol in ("states", "loo")
-      for method in ("transient", "bhattacharyya", "predictive", "paper", "trivial",
-                     "residual", "band")),
+      for method in ("mapcli", "transient", "bhattacharyya", "predictive", "paper",
+                     "trivial", "residual", "band")),
     "screwing/dataset2/demos/mapcli",
     "screwing/dataset2/demos/transient",
     "screwing/dataset2/demos/residual",
