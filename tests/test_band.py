@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -172,6 +173,19 @@ def _train(dataset: Path, model: Path, skip: int | None = None) -> None:
     assert trained.returncode == 0, trained.stderr
 
 
+@pytest.fixture(scope="module")
+def band_model(dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """fit-demo + train --features band on every run, once (copy before changing it)."""
+    model = tmp_path_factory.mktemp("band-model") / "model"
+    _train(dataset, model)
+    return model
+
+
+def _copy(model: Path, target: Path) -> Path:
+    shutil.copytree(model, target)
+    return target
+
+
 @pytest.mark.parametrize("held", [1, 6])  # a success and a failure
 def test_train_and_assess_band_is_the_evaluation_band_loo_row(held, dataset, featurized,
                                                                 tmp_path):
@@ -188,9 +202,8 @@ def test_train_and_assess_band_is_the_evaluation_band_loo_row(held, dataset, fea
     assert record["verdict"] == ("pass" if p[held] >= 0.5 else "fail")
 
 
-def test_train_loo_refits_the_band_without_the_held_out_run(dataset, featurized, tmp_path):
-    model = tmp_path / "model"
-    _train(dataset, model)
+def test_train_loo_refits_the_band_without_the_held_out_run(band_model, featurized):
+    model = band_model  # read only
     payload = load_joblib((model / "classifier.joblib").read_bytes())
     assert np.allclose(payload["loo_p_success"], held_out(featurized, "band", "loo"),
                        rtol=1e-9, atol=1e-300)
@@ -212,9 +225,9 @@ def test_train_loo_refits_the_band_without_the_held_out_run(dataset, featurized,
 
 
 @pytest.mark.parametrize("damage", ["shape", "missing"])
-def test_a_model_with_a_tampered_band_is_refused_in_one_line(damage, dataset, tmp_path):
-    model = tmp_path / "model"
-    _train(dataset, model)
+def test_a_model_with_a_tampered_band_is_refused_in_one_line(damage, dataset, band_model,
+                                                               tmp_path):
+    model = _copy(band_model, tmp_path / "model")
     payload = load_joblib((model / "classifier.joblib").read_bytes())
     if damage == "shape":
         payload["band"]["var"] = payload["band"]["var"][:-3]

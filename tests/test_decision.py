@@ -140,16 +140,31 @@ def test_max_escape_out_of_range_is_an_option_error(toy_model, tmp_path):
     assert "Traceback" not in done.stderr
 
 
-def test_train_reports_its_choice_and_info_shows_it(toy_model, tmp_path):
+@pytest.fixture(scope="module")
+def trained(toy_model, tmp_path_factory: pytest.TempPathFactory):
+    """``train`` with the defaults on the demo-only model, once: its stdout and the
+    trained model (copy before changing it)."""
     import shutil
 
     from helpers.cli import run_mapcli
 
     root, base = toy_model
-    model = tmp_path / "model"
+    model = tmp_path_factory.mktemp("trained") / "model"
     shutil.copytree(base, model)
     done = run_mapcli("train", root / "labels.csv", "-m", model)
     assert done.returncode == 0, done.stderr
+    return model, done
+
+
+def test_train_reports_its_choice_and_info_shows_it(toy_model, trained, tmp_path):
+    import shutil
+
+    from helpers.cli import run_mapcli
+
+    root, _ = toy_model
+    model = tmp_path / "model"
+    shutil.copytree(trained[0], model)
+    done = trained[1]
     assert "features chosen by 5-fold CV accuracy" in done.stdout
     for kind in ("residual", "bhattacharyya", "predictive"):
         assert kind in done.stdout
@@ -177,16 +192,10 @@ def test_a_run_far_from_every_success_is_flagged_on_its_farthest_axis() -> None:
     assert nb.p_success(far[None])[0] > 0.5    # what Naive Bayes alone would pass
 
 
-def test_a_log_of_another_task_never_gets_a_pass(toy_model, tmp_path):
-    import shutil
+def test_a_log_of_another_task_never_gets_a_pass(trained):
     from pathlib import Path
 
-    from helpers.cli import run_mapcli
-
-    root, base = toy_model
-    model = tmp_path / "model"
-    shutil.copytree(base, model)
-    assert run_mapcli("train", root / "labels.csv", "-m", model, "-q").returncode == 0
+    model = trained[0]  # the defaults, as trained without -q; read only
     foreign = Path(__file__).resolve().parents[1] / "sample_logs/screwing/dataset1"
     for log in ("rep_01.mcap", "rep_03.mcap"):
         record = _assess(model, foreign / log)
