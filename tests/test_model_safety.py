@@ -14,6 +14,7 @@ import json
 import os
 import pathlib
 import pickle
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -295,7 +296,7 @@ def test_the_loader_refuses(case: str) -> None:
     {"scaling": object()}, {"x": np.array([1, "a"], dtype=object)}, {1: 2.0},
     {"m": np.ma.masked_array([1.0])}, {"p": Path("x")}, {"s": {1, 2}}, {"b": b"bytes"},
     {"a": np.array(["ab"])},
-], ids=repr)
+], ids=lambda value: re.sub(r" at 0x[0-9a-f]+", "", repr(value)))  # the same in every process
 def test_dump_joblib_refuses_what_is_not_model_data(value: object) -> None:
     with pytest.raises(TypeError, match="not model data"):
         dump_joblib(value)
