@@ -143,7 +143,7 @@ the `{default}` features unless 5-fold cross-validation on the training split fa
 another label-free kind by at least 3 runs (`mapcli/decision.py`); Gaussian Naive Bayes;
 pass line 0.5 (`mapcli/validation.py` `station_feature_kinds` / `station_classifier` /
 `station_predict`): the row every claim is about. `paper`, `bhattacharyya`,
-`predictive`, `residual` and `band` are the feature kinds, each forced, with the same
+`predictive`, `residual`, `transient` and `band` are the feature kinds, each forced, with the same
 classifier ([method.md](method.md)). Baselines (`mapcli/baselines.py`): `envelope` (a
 per-step min/max band of the successful training runs' wrench with a margin fitted on the
 training runs), `dtw_1nn` (DTW nearest neighbour on the wrench), `majority` (the training
