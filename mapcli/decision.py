@@ -25,6 +25,7 @@ Brier score (0.128 -> 0.170); see ``benchmarks/research_decision.py``.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -176,7 +177,7 @@ def fit_station_classifier(features: Mapping[str, np.ndarray], labels: Sequence[
     return StationClassifier(choice.kind, fit_naive_bayes(np.asarray(features[choice.kind]),
                                                           labels),
                              threshold, max_escape, choice, loo,
-                             {label: labels.count(label) for label in set(labels)})
+                             dict(Counter(labels)))
 
 
 UNLIKE_Z = 6.0

@@ -199,8 +199,9 @@ def feature_names(kind: str, axes: Sequence[str]) -> tuple[str, ...]:
 
 
 def feature_width(kind: str, n_axes: int) -> int:
-    """How many features ``kind`` gives a run of ``n_axes`` modelled axes."""
-    return 3 * n_axes if kind == "transient" else n_axes
+    """How many features ``kind`` gives a run of ``n_axes`` modelled axes
+    (:func:`feature_names`'s count)."""
+    return len(feature_names(kind, [str(k) for k in range(n_axes)]))
 
 
 def similarity_features(demo: WrenchModel, run: WrenchModel, kind: str,

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import functools
 import time
+from collections import Counter
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -575,8 +576,7 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None,
                          f"{loaded.model.n_steps} steps of {len(axes)}", path=snapshot.path,
                          hint=retrain)
     loaded = with_pose_tf(loaded, pose_tf or entry.pose_tf)
-    labels = [str(label) for label in payload.get("labels", [])]
-    counts = {label: labels.count(label) for label in set(labels)}
+    counts = dict(Counter(str(label) for label in payload.get("labels", [])))
     return Assessor(Path(model_dir), loaded, classifier, kind, threshold, band, counts)
 
 

@@ -17,8 +17,9 @@ PARENT:CHILD`` turns them into the pose stream, as tf2's ``lookupTransform`` wou
   translation, slerp in rotation. Times are header stamps or log times, as the
   run's time base says (:func:`~mapcli.logs.streams.time_base_of`, which judges the
   sampling edge's stamps);
-- a gap in a dynamic edge inside that span longer than ``MAX_GAP_PERIODS`` of its
-  median period (and longer than ``GAP_FLOOR_S``) is an error: interpolating over
+- a gap in a dynamic edge inside that span longer than ``GAP_PERIODS`` of its
+  median period (and longer than ``GAP_FLOOR_S``; the gap rule of
+  :mod:`mapcli.runs`) is an error: interpolating over
   it would make up the motion.
 
 :func:`tf_channels` finds the TF channels, :class:`TfCollector` reads them (as the
@@ -45,12 +46,9 @@ from mapcli.logs.scan import Catalogue, describe
 from mapcli.logs.shapes import NO_SHAPE
 from mapcli.logs.streams import Sink
 from mapcli.logs.topics import ChannelSummary
+from mapcli.runs import GAP_FLOOR_S, GAP_PERIODS
 
 TF_TYPES = frozenset({"tf2_msgs/TFMessage", "tf/tfMessage"})
-MAX_GAP_PERIODS = 5
-"""A hole in a dynamic edge longer than this many of its median periods is an error..."""
-GAP_FLOOR_S = 0.05
-"""...if it is also longer than this (a fast edge's recorder hiccups are interpolated)."""
 
 
 def parse_pose_tf(text: str) -> tuple[str, str]:
@@ -401,7 +399,7 @@ class TfChain:
                           hint="check the TF recording, or try --time-base log")
         for step in self.steps:
             if not step.edge.static:
-                _check_gaps(step.edge, *series[id(step.edge)], start, end, base, self.path)
+                _check_gaps(step.edge, series[id(step.edge)][0], start, end, base, self.path)
         t0 = int(t[0])
         at = (t - t0) * 1e-9  # int64 difference first: float64 keeps the nanoseconds
         n = len(t)
@@ -442,18 +440,20 @@ def _series(edge: EdgeSamples, base: str, path: Path) -> tuple[np.ndarray, np.nd
     return t[keep], values[keep]
 
 
-def _check_gaps(edge: EdgeSamples, t: np.ndarray, _values: np.ndarray, start: int, end: int,
-                base: str, path: Path) -> None:
+def _check_gaps(edge: EdgeSamples, t: np.ndarray, start: int, end: int, base: str,
+                path: Path) -> None:
+    """A hole in a moving edge is an error beyond the gap rule of :mod:`mapcli.runs`
+    (``GAP_PERIODS`` median periods, at least ``GAP_FLOOR_S``): the pose would be made up."""
     inside = t[(t >= start) & (t <= end)]
     steps = np.diff(np.concatenate([[start], inside, [end]]))
     periods = np.diff(t)
-    allowed = max(MAX_GAP_PERIODS * float(np.median(periods)), GAP_FLOOR_S * 1e9)
+    allowed = max(GAP_PERIODS * float(np.median(periods)), GAP_FLOOR_S * 1e9)
     worst = int(np.argmax(steps))
     if steps[worst] > allowed:
         at_s = (int(np.concatenate([[start], inside])[worst]) - start) * 1e-9
         raise TfError(f"TF edge {edge.parent}->{edge.child} has a gap of "
                       f"{steps[worst] * 1e-9:.3f} s at {at_s:.3f} s into the chain's span "
                       f"({base} time); at most {allowed * 1e-9:.3f} s "
-                      f"({MAX_GAP_PERIODS} median periods, at least {GAP_FLOOR_S:g} s) can be "
+                      f"({GAP_PERIODS} median periods, at least {GAP_FLOOR_S:g} s) can be "
                       "interpolated", path=path,
                       hint="record TF without gaps, or pass --pose-topic")
