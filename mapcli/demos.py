@@ -2,9 +2,10 @@
 
 A demo is a normalized run and its wrench GPs (one per live axis), stored in the
 model directory as ``run.npz`` and ``wrench_model.joblib`` (``WrenchModel.to_dict``;
-rebuilt by :func:`load_demo` without refitting). A run is judged against a demo by
-fitting its own GPs on the demo's axes and input scaling (:func:`run_features`);
-a demo's live axis that is constant in the run is a sensor fault (:func:`check_sensor`).
+rebuilt by :func:`load_demo` without refitting). A run is judged against a demo on the
+demo's axes and input scaling (:func:`run_features`): the default kinds follow the demo's
+GPs along the run's inputs, and only the kinds comparing two GPs fit the run's own; a demo's
+live axis that is constant in the run is a sensor fault (:func:`check_sensor`).
 """
 
 from __future__ import annotations
@@ -16,10 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from mapcli.errors import MapcliError, ModelError, SensorFaultError
-from mapcli.features import similarity_features
+from mapcli.features import RUN_GP_KINDS, similarity_features
 from mapcli.ingest import IngestSettings
 from mapcli.model.axes import AXES, axis_columns, constant_text, is_constant
-from mapcli.model.gp import WrenchModel
+from mapcli.model.gp import RunOnAxes, WrenchModel
 from mapcli.model_store import ModelSnapshot, demo_files, load_joblib, sha256_bytes
 from mapcli.runs import Run, run_from_bytes
 
@@ -66,26 +67,35 @@ def load_demo(snapshot: ModelSnapshot, name: str) -> Demo:
 
 
 def run_features(demo: Demo, run: Run, kind: str, *, jobs: int | None = None) -> np.ndarray:
-    """Fit the run's GPs on the demo's axes with its input scaling; return the
-    (n_axes,) features, in ``demo.axes`` order ((3 n_axes,) for ``transient``,
-    :func:`~mapcli.features.feature_names`).
+    """The run's (n_axes,) features against the demo, in ``demo.axes`` order ((3 n_axes,)
+    for ``transient``, :func:`~mapcli.features.feature_names`): :func:`run_feature_set`
+    of one kind.
+
+    Raises:
+        SensorFaultError: an axis live in the demo is constant in the run.
+    """
+    return run_feature_set(demo, run, [kind], jobs=jobs)[kind]
+
+
+def run_feature_set(demo: Demo, run: Run, kinds: Sequence[str], *,
+                    jobs: int | None = None) -> dict[str, np.ndarray]:
+    """Several kinds of :func:`run_features`: kind -> (n_axes,), in ``kinds`` order.
+
+    The run's GPs (on the demo's axes, with its input scaling) are fitted once, and only
+    when a kind compares them (:data:`~mapcli.features.RUN_GP_KINDS`); ``residual`` and
+    ``transient`` read the run's embedded inputs and wrench only.
 
     Raises:
         SensorFaultError: an axis live in the demo is constant in the run.
     """
     check_sensor(demo, run)
-    model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench,
-                            demo.model.scaling, jobs=jobs, axes=demo.axes)
-    return similarity_features(demo.model, model, kind, run.transients)
-
-
-def run_feature_set(demo: Demo, run: Run, kinds: Sequence[str], *,
-                    jobs: int | None = None) -> dict[str, np.ndarray]:
-    """:func:`run_features` of several kinds from one fit of the run's GPs:
-    kind -> (n_axes,), in ``kinds`` order."""
-    check_sensor(demo, run)
-    model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench,
-                            demo.model.scaling, jobs=jobs, axes=demo.axes)
+    model: WrenchModel | RunOnAxes
+    if any(kind in RUN_GP_KINDS for kind in kinds):
+        model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench,
+                                demo.model.scaling, jobs=jobs, axes=demo.axes)
+    else:
+        model = RunOnAxes.embed(run.t, run.position, run.orientation, run.wrench,
+                                demo.model.scaling, axes=demo.axes)
     return {kind: similarity_features(demo.model, model, kind, run.transients)
             for kind in kinds}
 

@@ -105,16 +105,19 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.linalg import solve_triangular
 
 from mapcli.errors import FitError, UnknownFeatureKind
 from mapcli.model.axes import axis_columns
-from mapcli.model.gp import WrenchModel
-from mapcli.model.numerics import cholesky, log_det, single_threaded_blas
+from mapcli.model.gp import RunOnAxes, WrenchModel
+from mapcli.model.numerics import cholesky, log_det, single_threaded_blas, solve_lower
 
 LABEL_FREE_KINDS: tuple[str, ...] = ("paper", "bhattacharyya", "predictive", "residual",
                                      "transient")
 """Feature kinds :func:`similarity_features` computes: a run against the demo alone."""
+
+RUN_GP_KINDS: tuple[str, ...] = ("paper", "bhattacharyya", "predictive")
+"""The kinds that compare the run's own fitted GPs with the demo's; the others follow the
+demo's GP along the run's inputs and need no fit of the run (:class:`RunOnAxes`)."""
 
 FEATURE_KINDS: tuple[str, ...] = (*LABEL_FREE_KINDS, "band")
 """Every feature kind ``train`` and ``evaluate`` know. ``band`` (:mod:`mapcli.band`) also
@@ -204,7 +207,7 @@ def feature_width(kind: str, n_axes: int) -> int:
     return len(feature_names(kind, [str(k) for k in range(n_axes)]))
 
 
-def similarity_features(demo: WrenchModel, run: WrenchModel, kind: str,
+def similarity_features(demo: WrenchModel, run: WrenchModel | RunOnAxes, kind: str,
                         transients: np.ndarray | None = None) -> np.ndarray:
     """The similarity features of a run against the demonstration, one per modelled axis
     (three for ``transient``).
@@ -212,7 +215,9 @@ def similarity_features(demo: WrenchModel, run: WrenchModel, kind: str,
     Args:
         demo: the demonstration's wrench model.
         run: the run's wrench model, DTW-aligned onto the demo's N steps, of the
-            same axes (:attr:`~mapcli.model.gp.WrenchModel.axis_names`).
+            same axes (:attr:`~mapcli.model.gp.WrenchModel.axis_names`); for the
+            kinds not in :data:`RUN_GP_KINDS` its inputs and wrench are enough
+            (:class:`~mapcli.model.gp.RunOnAxes`).
         kind: one of :data:`LABEL_FREE_KINDS` (see the module notes).
         transients: (2, 6) the run's :attr:`~mapcli.runs.Run.transients`; needed
             for ``transient`` only.
@@ -228,8 +233,11 @@ def similarity_features(demo: WrenchModel, run: WrenchModel, kind: str,
         UnknownFeatureKind: unknown ``kind``, or ``band`` (which needs a band).
         FitError: the two models have different numbers of steps or different axes;
             ``transient`` without ``transients`` (a run file from an older mapcli).
+        TypeError: a kind of :data:`RUN_GP_KINDS` given a run with no fitted GPs.
     """
     check_feature_kind(kind, LABEL_FREE_KINDS)
+    if kind in RUN_GP_KINDS and not isinstance(run, WrenchModel):
+        raise TypeError(f"the {kind} features compare the run's fitted GPs; fit them first")
     if kind == "transient":
         if transients is None:
             raise FitError("the run was ingested without its wrench transients (a run file "
@@ -247,10 +255,11 @@ def similarity_features(demo: WrenchModel, run: WrenchModel, kind: str,
                        "demonstration's axes")
     n_axes = len(demo.axes)
     with single_threaded_blas():
-        if kind == "predictive":
-            return np.array([_predictive_distance(demo, run, k) for k in range(n_axes)])
         if kind == "residual":
             return np.array([_log_relative_residual(demo, run, k) for k in range(n_axes)])
+        assert isinstance(run, WrenchModel)  # RUN_GP_KINDS, checked above
+        if kind == "predictive":
+            return np.array([_predictive_distance(demo, run, k) for k in range(n_axes)])
         log_bc = np.array([_log_affinity(demo.covariance(k), run.covariance(k))
                            for k in range(n_axes)])
     if kind == "bhattacharyya":
@@ -273,13 +282,13 @@ def _predictive_distance(demo: WrenchModel, run: WrenchModel, k: int) -> float:
     s2[diag] += eps
     s = 0.5 * (s1 + s2)
     factor = cholesky(s)[0]
-    delta = solve_triangular(factor, mu1 - mu2, lower=True, check_finite=False)
+    delta = solve_lower(factor, mu1 - mu2)
     mahalanobis = float(delta @ delta)
     log_ratio = log_det(factor) - 0.5 * (log_det(cholesky(s1)[0]) + log_det(cholesky(s2)[0]))
     return max(0.125 * mahalanobis + 0.5 * log_ratio, 0.0)
 
 
-def _log_relative_residual(demo: WrenchModel, run: WrenchModel, k: int) -> float:
+def _log_relative_residual(demo: WrenchModel, run: WrenchModel | RunOnAxes, k: int) -> float:
     """``f_k`` of the residual kind (module notes): the run's wrench against the demo
     GP's mean at the run's own inputs, relative to the demo's wrench power, log."""
     mean = demo.predict(run.inputs, k)

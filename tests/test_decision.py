@@ -239,3 +239,19 @@ def test_a_log_of_another_task_never_gets_a_pass(trained):
         if record["review"] is not None:
             assert "unlike every training run" in record["review"]
             assert record["review"] in record["warnings"]
+
+
+@pytest.mark.parametrize("dof", [1, 2, 3, 9, 39, 99, 999, 99_999])
+def test_the_t_quantile_written_out_equals_scipys(dof: int) -> None:
+    """decision's own Student-t tail and quantile (so assess needs no scipy.special) agree
+    with scipy's to 1e-9 relative (lgamma of dof/2 limits the digits at large dof)."""
+    from scipy.special import stdtr, stdtrit
+
+    from mapcli.decision import UNLIKE_TAIL, t_quantile_two_sided, t_tail_two_sided
+
+    for t in (0.05, 0.7, 2.0, 6.0, 40.0, 1e3):
+        assert t_tail_two_sided(t, dof) == pytest.approx(2.0 * stdtr(dof, -t), rel=1e-9)
+    # scipy's quantile of the lower tail (its upper-tail form loses digits in 1 - p)
+    assert t_quantile_two_sided(dof, UNLIKE_TAIL) == pytest.approx(
+        -stdtrit(dof, 0.5 * UNLIKE_TAIL), rel=1e-9)
+    assert t_quantile_two_sided(dof, 0.05) == pytest.approx(-stdtrit(dof, 0.025), rel=1e-9)

@@ -95,3 +95,35 @@ def test_the_transient_kind_is_residual_then_log_rises_then_log_drops(tmp_path) 
     np.testing.assert_allclose(got[:2], similarity_features(fit["demo"], fit["run"], "residual"))
     assert got[5] == pytest.approx(np.log(2 * (1.0 - 8.0 / 999) / TRANSIENT_TOP), rel=1e-9)
     assert got[2] == pytest.approx(np.log(max(run.transients[0, 0], 1e-9)))
+
+
+def test_residual_and_transient_need_no_fit_of_the_run(tmp_path) -> None:
+    """The run's inputs and wrench alone (RunOnAxes) give the same residual and transient
+    features as the run's fitted GPs, bit for bit; the kinds that compare the run's GPs
+    refuse a run without them."""
+    from mapcli.model.gp import RunOnAxes
+
+    demo = ingest(_click_log(tmp_path / "demo.mcap", 2.5))
+    run = ingest(_click_log(tmp_path / "run.mcap", 1.0, seed=2))
+    scaling = InputScaling.from_demo(demo.t, demo.position)
+    axes = ("fx", "fz")
+    noise = np.random.default_rng(5).normal(0, 0.01, demo.wrench.shape)
+    demo_model = WrenchModel.fit(demo.t, demo.position, demo.orientation, demo.wrench + noise,
+                                 scaling, jobs=1, axes=axes)
+    fitted = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench + noise,
+                             scaling, jobs=1, axes=axes)
+    bare = RunOnAxes.embed(run.t, run.position, run.orientation, run.wrench + noise, scaling,
+                           axes=axes)
+    np.testing.assert_array_equal(bare.inputs, fitted.inputs)
+    np.testing.assert_array_equal(bare.wrench, fitted.wrench)
+    for kind in ("residual", "transient"):
+        np.testing.assert_array_equal(
+            similarity_features(demo_model, bare, kind, run.transients),
+            similarity_features(demo_model, fitted, kind, run.transients))
+    for kind in ("paper", "bhattacharyya", "predictive"):
+        with pytest.raises(TypeError, match="fitted GPs"):
+            similarity_features(demo_model, bare, kind)
+    bad = run.wrench.copy()
+    bad[3, 2] = np.nan
+    with pytest.raises(FitError, match="non-finite"):
+        RunOnAxes.embed(run.t, run.position, run.orientation, bad, scaling, axes=axes)

@@ -23,12 +23,11 @@ from functools import cached_property
 from typing import Any, Literal, overload
 
 import numpy as np
-from scipy.linalg import solve_triangular
 
 from mapcli.errors import FitError, MapcliError, ModelError
 from mapcli.model.axes import AXES, axis_columns, is_constant
 from mapcli.model.kernel import KERNEL, InputScaling, embed_inputs, squared_distances
-from mapcli.model.numerics import cholesky, job_count, single_threaded_blas
+from mapcli.model.numerics import cholesky, job_count, single_threaded_blas, solve_lower
 from mapcli.model.optimise import DEFAULT_RESTARTS, optimise_columns
 
 
@@ -51,6 +50,50 @@ class AxisGP:
     sigma2: float
     log_likelihood: float
     jitter: float
+
+
+@dataclass(frozen=True, eq=False)
+class RunOnAxes:
+    """A run's embedded inputs and raw wrench on a demo's axes, with no GPs fitted: all
+    that the features following the demo's GP along the run (``residual``,
+    ``transient``) read of the run, so ``assess`` with those kinds fits nothing.
+
+    Attributes:
+        inputs: ndarray of shape (n_steps, 14), embedded inputs (:func:`embed_inputs`).
+        wrench: ndarray of shape (n_steps, n_axes), raw wrench of ``axis_names``.
+        axis_names: the axes, a subsequence of :data:`AXES`.
+    """
+
+    inputs: np.ndarray
+    wrench: np.ndarray
+    axis_names: tuple[str, ...]
+
+    @classmethod
+    def embed(cls, t: np.ndarray, position: np.ndarray, orientation: np.ndarray,
+              wrench: np.ndarray, scaling: InputScaling, *,
+              axes: Sequence[str] | None = None) -> RunOnAxes:
+        """The run's inputs embedded exactly as :meth:`WrenchModel.fit` embeds them
+        (same arguments), and its wrench columns of ``axes`` (None: all six).
+
+        Raises:
+            FitError: see :func:`embed_inputs`; a wrench not of shape (N, 6), or
+                non-finite on a kept axis; unknown or out-of-order axis names.
+        """
+        inputs = embed_inputs(t, position, orientation, scaling)
+        wrench = np.asarray(wrench, dtype=float)
+        if wrench.shape != (inputs.shape[0], len(AXES)):
+            raise FitError(f"wrench of shape {wrench.shape} does not match {inputs.shape[0]} "
+                           "time steps; expected (N, 6)")
+        names = AXES if axes is None else tuple(axes)
+        kept = wrench[:, list(axis_columns(names))]
+        if not np.all(np.isfinite(kept)):
+            raise FitError("the wrench has non-finite values; check the F/T stream")
+        return cls(inputs=inputs, wrench=kept, axis_names=names)
+
+    @property
+    def n_steps(self) -> int:
+        """Number of time steps N."""
+        return int(self.inputs.shape[0])
 
 
 @dataclass(frozen=True, eq=False)
@@ -206,8 +249,8 @@ class WrenchModel:
         gp = self.axes[k]
         lower = cholesky(self.covariance(k))[0]                                 # zeros above
         cross = KERNEL(self.inputs, inputs, gp.theta0, gp.theta1)               # (N, M)
-        v = solve_triangular(lower, cross, lower=True, check_finite=False)
-        beta = solve_triangular(lower, self.wrench[:, k], lower=True, check_finite=False)
+        v = solve_lower(lower, cross)
+        beta = solve_lower(lower, self.wrench[:, k])
         mean = v.T @ beta
         if return_cov:
             cov = KERNEL(inputs, inputs, gp.theta0, gp.theta1) - v.T @ v
