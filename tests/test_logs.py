@@ -735,3 +735,41 @@ def test_ten_seconds_at_one_kilohertz_reads_every_message(tmp_path: Path) -> Non
     streams = read_log(path)
     assert streams.wrench.values.shape == (10_000, 6)
     assert streams.pose.values.shape == (1_000, 7)
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_the_struct_chunk_walk_yields_what_mcaps_breakup_chunk_yields(
+        tmp_path: Path, compression: str) -> None:
+    """mapcli walks a chunk's records with struct (the fast path of every indexed read):
+    on logs of mcap_ros2's writer it yields exactly the Message records of the wanted
+    channels that mcap's own breakup_chunk gives, and a record cut short raises."""
+    from dataclasses import replace
+
+    from mcap.data_stream import ReadDataStream
+    from mcap.reader import make_reader
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import breakup_chunk
+
+    from mapcli.logs.container import chunk_messages
+
+    path = write_ros2_log(tmp_path / "run.mcap", **make_arrays(seed=4).kwargs(),
+                          compression=compression, chunk_size=2048)
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+        assert summary is not None and len(summary.chunk_indexes) > 3
+        wanted = {min(summary.channels)}
+        walked = mcap_messages = 0
+        for index in summary.chunk_indexes:
+            f.seek(index.chunk_start_offset + 9)
+            chunk = Chunk.read(ReadDataStream(f))
+            theirs = [r for r in breakup_chunk(chunk, validate_crc=True)
+                      if isinstance(r, Message) and r.channel_id in wanted]
+            ours = list(chunk_messages(chunk, wanted))
+            assert ours == theirs
+            walked, mcap_messages = walked + len(ours), mcap_messages + len(theirs)
+        assert walked == mcap_messages > 0
+    raw = chunk.data if compression == "none" else None
+    if raw is not None:   # a record whose length runs past the chunk's end
+        cut = replace(chunk, data=raw[:-5], uncompressed_size=len(raw) - 5, uncompressed_crc=0)
+        with pytest.raises(ValueError, match="past its chunk's end"):
+            list(chunk_messages(cut, wanted))

@@ -24,7 +24,7 @@ from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
 from mcap.records import Chunk, Message
-from mcap.stream_reader import breakup_chunk
+from mcap.stream_reader import get_chunk_data_stream
 
 from mapcli.errors import LogError
 from mapcli.logs.scan import (
@@ -222,9 +222,45 @@ def indexed_messages(f: IO[bytes], size: int, cat: Catalogue,
         if raw[0] != Opcode.CHUNK or struct.unpack_from("<Q", raw, 1)[0] != length - 9:
             raise ValueError(f"chunk index points at no chunk (byte {start})")
         chunk = Chunk.read(ReadDataStream(io.BytesIO(memoryview(raw)[9:])))
-        for record in breakup_chunk(plausible(chunk), validate_crc=True):
-            if isinstance(record, Message) and record.channel_id in wanted:
-                yield record
+        yield from chunk_messages(plausible(chunk), wanted)
+
+
+_RECORD_HEADER = struct.Struct("<BQ")     # opcode, length
+_MESSAGE_HEADER = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+
+
+def chunk_messages(chunk: Chunk, wanted: set[int]) -> Iterator[Message]:
+    """The Message records of ``wanted`` channels in one chunk, in order.
+
+    The chunk's bytes come from mcap's own decompression and CRC check
+    (``get_chunk_data_stream``); its records are then walked with ``struct`` where
+    mcap's ``breakup_chunk`` parses every record field by field through a byte stream
+    (about 20 us a message, half of an assess's ingest). Records other than messages
+    (schemas, channels: the summary already gave them; unknown opcodes) are skipped by
+    their length, as ``breakup_chunk`` skips unknown ones. Raises ValueError on a record
+    that runs past the chunk's end or a message shorter than its header.
+    """
+    stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+    data = stream.read(size)
+    header, message_header = _RECORD_HEADER.unpack_from, _MESSAGE_HEADER.unpack_from
+    pos = 0
+    while pos < size:
+        if size - pos < _RECORD_HEADER.size:
+            raise ValueError(f"a chunk ends inside a record header (byte {pos} of {size})")
+        opcode, length = header(data, pos)
+        body = pos + _RECORD_HEADER.size
+        pos = body + length
+        if pos > size:
+            raise ValueError(f"a record runs past its chunk's end ({pos} > {size} bytes)")
+        if opcode == Opcode.MESSAGE:
+            if length < _MESSAGE_HEADER.size:
+                raise ValueError(f"a message record of {length} bytes is shorter than its "
+                                 "header")
+            channel_id, sequence, log_time, publish_time = message_header(data, body)
+            if channel_id in wanted:
+                yield Message(channel_id=channel_id, log_time=log_time,
+                              data=data[body + _MESSAGE_HEADER.size:pos],
+                              publish_time=publish_time, sequence=sequence)
 
 
 # --------------------------------------------------------------------------- readers

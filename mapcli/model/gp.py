@@ -225,8 +225,10 @@ class WrenchModel:
             mean = K_*^T K^-1 w_k,    cov = K_** - K_*^T K^-1 K_*
 
         computed from the Cholesky factor ``K = L L^T`` as ``V = L^-1 K_*``,
-        ``mean = V^T L^-1 w_k``, ``cov = K_** - V^T V`` (symmetrised). Call it with
-        BLAS held to one thread (:func:`single_threaded_blas`) for reproducible bits.
+        ``mean = V^T L^-1 w_k``, ``cov = K_** - V^T V`` (symmetrised); ``L^-1`` and
+        ``L^-1 w_k`` are computed once per axis and kept (a demo predicts at every
+        run it judges). Call it with BLAS held to one thread
+        (:func:`single_threaded_blas`) for reproducible bits.
 
         Args:
             inputs: ndarray of shape (M, 14), embedded inputs (:func:`embed_inputs`).
@@ -247,10 +249,9 @@ class WrenchModel:
         if return_std and return_cov:
             raise ValueError("at most one of return_std and return_cov can be requested")
         gp = self.axes[k]
-        lower = cholesky(self.covariance(k))[0]                                 # zeros above
+        lower_inv, beta = self._solved(k)
         cross = KERNEL(self.inputs, inputs, gp.theta0, gp.theta1)               # (N, M)
-        v = solve_lower(lower, cross)
-        beta = solve_lower(lower, self.wrench[:, k])
+        v = lower_inv @ cross
         mean = v.T @ beta
         if return_cov:
             cov = KERNEL(inputs, inputs, gp.theta0, gp.theta1) - v.T @ v
@@ -262,6 +263,21 @@ class WrenchModel:
             latent = np.maximum(gp.theta0 - np.sum(v * v, axis=0), 0.0)  # K_** diag: theta0
             return mean, np.sqrt(latent + gp.sigma2 if noise else latent)
         return mean
+
+    def _solved(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(L^-1, L^-1 w_k)`` of axis k, ``K_k = L L^T``: (N, N) and (N,), computed on
+        first use and kept. ``L^-1`` is the solve of ``L`` against the identity; ``L``
+        is the square root of ``K_k``, so its condition number is that of ``K_k``'s
+        square root."""
+        cache: dict[int, tuple[np.ndarray, np.ndarray]] = vars(self).setdefault("_solved_axes", {})
+        if k not in cache:
+            lower = cholesky(self.covariance(k))[0]                             # zeros above
+            lower_inv = solve_lower(lower, np.eye(self.n_steps))
+            beta = solve_lower(lower, self.wrench[:, k])
+            lower_inv.flags.writeable = False
+            beta.flags.writeable = False
+            cache[k] = (lower_inv, beta)
+        return cache[k]
 
     def to_dict(self) -> dict[str, Any]:
         """The ``wrench_model.joblib`` payload: kernel name, scaling and the axes' GPs."""
