@@ -250,8 +250,8 @@ class WrenchModel:
             raise ValueError("at most one of return_std and return_cov can be requested")
         gp = self.axes[k]
         lower_inv, beta = self._solved(k)
-        cross = KERNEL(self.inputs, inputs, gp.theta0, gp.theta1)               # (N, M)
-        v = lower_inv @ cross
+        cross = gp.theta0 * KERNEL.correlation(self._cross_distances(inputs), gp.theta1)
+        v = lower_inv @ cross                                                   # (N, M)
         mean = v.T @ beta
         if return_cov:
             cov = KERNEL(inputs, inputs, gp.theta0, gp.theta1) - v.T @ v
@@ -263,6 +263,18 @@ class WrenchModel:
             latent = np.maximum(gp.theta0 - np.sum(v * v, axis=0), 0.0)  # K_** diag: theta0
             return mean, np.sqrt(latent + gp.sigma2 if noise else latent)
         return mean
+
+    def _cross_distances(self, inputs: np.ndarray) -> np.ndarray:
+        """:func:`squared_distances` (N, M) of the model's inputs to ``inputs`` (M, 14),
+        kept for the last ``inputs`` seen: every axis, and the features and the reasons
+        of one run, predict at the same inputs."""
+        last = vars(self).get("_last_cross")
+        if last is not None and last[0].shape == inputs.shape and np.array_equal(last[0], inputs):
+            return last[1]
+        d2 = squared_distances(self.inputs, inputs)
+        d2.flags.writeable = False
+        vars(self)["_last_cross"] = (np.array(inputs), d2)
+        return d2
 
     def _solved(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """``(L^-1, L^-1 w_k)`` of axis k, ``K_k = L L^T``: (N, N) and (N,), computed on
