@@ -30,7 +30,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -49,7 +49,6 @@ from mapcli.logs.streams import (
     truncated,
     why_unrecoverable,
 )
-from mapcli.logs.tf import TfCollector, TfTree, parse_pose_tf
 from mapcli.logs.topics import (
     ChannelSummary,
     Pick,
@@ -58,6 +57,10 @@ from mapcli.logs.topics import (
     duration_s,
     select_topics,
 )
+
+if TYPE_CHECKING:  # mapcli.logs.tf is imported when a log needs it (TF topics, --pose-tf)
+    from mapcli.logs.scan import Catalogue
+    from mapcli.logs.tf import TfCollector, TfTree
 
 __all__ = ["ChannelSummary", "LogStreams", "LogSummary", "Pick", "Selection", "Stream",
            "inspect_log", "read_log", "resolve_log_path", "select_topics", "why_unrecoverable"]
@@ -146,6 +149,8 @@ def read_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None,
         if pose_topic is not None:
             raise UsageError("--pose-tf and --pose-topic both name the pose",
                              hint="pass one of them")
+        from mapcli.logs.tf import parse_pose_tf
+
         frames = parse_pose_tf(pose_tf)
     mcap_path = resolve_log_path(path)
     f, size, sha256 = open_checked(mcap_path)
@@ -157,7 +162,7 @@ def read_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None,
                                   pose_topic=pose_topic, goal_topic=goal_topic)
         no_pose = pose_topic is None and not any(c.has_pose and not c.goal_named
                                                   for c in channels)
-        tf = TfCollector(mcap_path, cat) if frames is not None or (
+        tf = _tf_collector(mcap_path, cat) if frames is not None or (
             selection.pose.error is not None and no_pose) else None
         if frames is not None:  # the TF topics stand in for the pose topic
             tf_topic = next((cat.channels[c].topic for c in sorted(tf.channels)), None) if tf \
@@ -223,6 +228,12 @@ def read_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None,
                       warnings=tuple(warnings), recovered=cat.damage is not None)
 
 
+def _tf_collector(mcap_path: Path, cat: Catalogue) -> TfCollector:
+    from mapcli.logs.tf import TfCollector
+
+    return TfCollector(mcap_path, cat)
+
+
 def _tf_hint(selection: Selection, tree: TfTree | None) -> Selection:
     """``selection`` with its failed pose pick saying which ``--pose-tf`` would work."""
     error = selection.pose.error
@@ -262,7 +273,7 @@ def inspect_log(path: str | os.PathLike[str], *, wrench_topic: str | None = None
         channels, _ = channel_summaries(cat)
         selection = select_topics(channels, path=mcap_path, wrench_topic=wrench_topic,
                                   pose_topic=pose_topic, goal_topic=goal_topic)
-        tf = TfCollector(mcap_path, cat)
+        tf = _tf_collector(mcap_path, cat)
         tree = read_tf_tree(tf, reader) if tf.channels and cat.damage is None else None
     if pose_topic is None and not any(c.has_pose and not c.goal_named for c in channels):
         selection = _tf_hint(selection, tree)
