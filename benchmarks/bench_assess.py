@@ -3,9 +3,9 @@
 Figure 3: ``mapcli assess -m MODEL LOG`` on one sample log, each time in a
 fresh process under ``/usr/bin/time -v``, interleaved with its floors
 ``python -c "import numpy"`` and ``python -c "<the imports assess truly
-needs>"`` (numpy, scipy.linalg, scipy.optimize, threadpoolctl, mcap's reader,
-mcap_ros2's decoder, joblib for the model files), median wall and CPU (user +
-sys) over ``--rounds``.
+needs>"`` (numpy, threadpoolctl, mcap's reader, mcap_ros2's decoder, joblib for the
+model files, typer for the command line), median wall and CPU (user + sys) over
+``--rounds``. Targets: issue 15's (median <= 0.6 s; one call over 60 logs >= 40 parts/s).
 
 Two settings of Python's bytecode cache, both reported:
 
@@ -20,9 +20,9 @@ Then the import-time profile (``python -X importtime``) of one assess run,
 summarised by top-level package, and the check that scikit-learn and
 matplotlib are not imported.
 
-Figure 4: ``mapcli assess -m MODEL`` of 100 logs in one call (the 60
-reproductions of the model's task, three datasets, then the first 40 again),
-fresh process, parts per second = 100 / wall.
+Figure 4: ``mapcli assess -m MODEL`` of ``--batch`` logs (default 60: the 60
+reproductions of the model's task, three datasets) in one call, fresh process,
+parts per second = logs / wall.
 
 The model is ``--model``, else ``sample_logs/model``, else one fitted and
 trained into /tmp from ``sample_logs/square_snap_fit/dataset1``; the single
@@ -54,14 +54,14 @@ from _common import (
     task_logs,
 )
 
-LATENCY_TARGET_S = 1.0
-BATCH_TARGET = 10.0
-NEEDED = ("import numpy, scipy.linalg, scipy.optimize, threadpoolctl, joblib, mcap.reader, "
-          "mcap_ros2.decoder")
-# Not needed to assess: heavy third-party packages, and mapcli's modules that only
-# train, report, evaluate or simulate use (matplotlib and scikit-learn live there).
-HEAVY = ("sklearn", "matplotlib", "PIL", "pandas", "torch", "IPython", "mapcli.pictures",
-         "mapcli.evaluation", "mapcli.baselines", "mapcli.sim")
+LATENCY_TARGET_S = 0.6
+BATCH_TARGET = 40.0
+NEEDED = "import numpy, threadpoolctl, joblib, mcap.reader, mcap_ros2.decoder, typer"
+# Not needed to assess: heavy third-party packages (scipy included: the assess path's
+# linear algebra is numpy's), and mapcli's modules that only train, report, evaluate or
+# simulate use (matplotlib and scikit-learn live there).
+HEAVY = ("scipy", "sklearn", "matplotlib", "PIL", "pandas", "torch", "IPython",
+         "mapcli.pictures", "mapcli.evaluation", "mapcli.baselines", "mapcli.sim")
 
 
 def timed_run(argv: list[str], env: dict[str, str]) -> tuple[float, float, int, int]:
@@ -153,8 +153,8 @@ def import_profile(assess: list[str], env: dict[str, str]) -> str:
                met(not heavy), "`python -X importtime -m mapcli assess -m MODEL LOG`")
 
 
-def batch(model: Path, rounds: int) -> str:
-    logs = task_logs(model, 100)
+def batch(model: Path, rounds: int, count: int) -> str:
+    logs = task_logs(model, count)
     mapcli_bin = Path(sys.executable).with_name("mapcli")
     argv = ([str(mapcli_bin)] if mapcli_bin.exists() else [sys.executable, "-m", "mapcli"]) + [
         "assess", "-m", str(model), *map(str, logs)]
@@ -185,13 +185,14 @@ def main() -> None:
                         help="trained model dir (default sample_logs/model, else built in /tmp)")
     parser.add_argument("--rounds", type=int, default=15)
     parser.add_argument("--batch-rounds", type=int, default=3)
+    parser.add_argument("--batch", type=int, default=60, help="logs in the batch call")
     args = parser.parse_args()
     print_machine("Figures 3 and 4: per-part latency and batch throughput of mapcli assess")
     model = ensure_model(args.model)
     print(f"model: {model}; logs from {model_dataset(model).parent.relative_to(REPO)}")
     rows = latency(model, args.rounds)
     print()
-    rows.append(batch(model, args.batch_rounds))
+    rows.append(batch(model, args.batch_rounds, args.batch))
     print()
     print(row("figure", "target", "measured", "met", "command"))
     print("\n".join(rows))
