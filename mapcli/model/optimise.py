@@ -36,6 +36,10 @@ Parallelism: the grid's eigendecompositions go through numpy's LAPACK, which
 releases the GIL, and are spread over threads for runs of at least 80 steps
 (below, the threads cost more than they save). The polish stays on the calling
 thread: scipy's LAPACK wrappers hold the GIL. docs/performance.md has the numbers.
+
+scipy (``scipy.linalg.lapack``, ``scipy.optimize``) is imported by the first fit, not
+by this module: ``assess`` with the default feature kinds fits no GP and so never pays
+the 0.3 s those imports cost a fresh process.
 """
 
 from __future__ import annotations
@@ -46,8 +50,6 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import lapack
-from scipy.optimize import minimize
 
 from mapcli.errors import FitError
 from mapcli.model.kernel import KERNEL, MIN_EXPONENT, squared_distances
@@ -85,6 +87,9 @@ class Objective:
     """
 
     def __init__(self, d2: np.ndarray, w: np.ndarray) -> None:
+        from scipy.linalg import lapack  # here, not at import: see the module notes
+
+        self.dpotrf, self.dpotrs, self.dpotri = lapack.dpotrf, lapack.dpotrs, lapack.dpotri
         n = int(d2.shape[0])
         self.n = n
         self.half_d2 = np.asfortranarray(-0.5 * d2)
@@ -109,7 +114,7 @@ class Objective:
         kf *= theta0                                       # noise-free K_f (eq. 3)
         np.copyto(k, kf)
         k.ravel(order="F")[diag] += sigma2
-        factor, info = lapack.dpotrf(k, lower=1, clean=1, overwrite_a=1)
+        factor, info = self.dpotrf(k, lower=1, clean=1, overwrite_a=1)
         jitter = 0.0
         if info != 0:
             np.copyto(k, kf)
@@ -117,12 +122,12 @@ class Objective:
             factor, jitter = cholesky(k)
         self.last_jitter = jitter
         noise = sigma2 + jitter                            # K = K_f + noise I
-        alpha, _ = lapack.dpotrs(factor, w, lower=1)
+        alpha, _ = self.dpotrs(factor, w, lower=1)
         logdet = 2.0 * float(np.sum(np.log(factor.ravel(order="F")[diag])))
         quad = float(w @ alpha)
         value = -0.5 * quad - 0.5 * logdet - 0.5 * n * _LOG_2PI                 # eq. 4
         # K^-1 on and below the diagonal, zeros above (clean=1), in place.
-        k_inv, _ = lapack.dpotri(factor, lower=1, overwrite_c=1)
+        k_inv, _ = self.dpotri(factor, lower=1, overwrite_c=1)
         tr_inv = float(np.sum(k_inv.ravel(order="F")[diag]))
         alpha2 = float(alpha @ alpha)
         np.multiply(kf, self.d2, out=kd)                   # dK/d ln theta1 = -theta1/2 kd
@@ -307,6 +312,8 @@ def polish(d2: np.ndarray, theta1_bounds: tuple[float, float], spectra: Sequence
         axis: its name, for messages.
         restarts: local maxima polished besides the best.
     """
+    from scipy.optimize import minimize  # here, not at import: see the module notes
+
     bounds = KERNEL.bounds(w, theta1_bounds)
     ratios = _ratio_grid(bounds)
     table, params = _screen(spectra, column, bounds, ratios)
