@@ -146,3 +146,35 @@ def test_ingest_then_align_gives_the_demo_steps(toy_dataset):
     assert run.n_steps == 40
     np.testing.assert_array_equal(run.t, demo.t)
     assert run.meta.alignment.own_steps == 55
+
+
+def test_assess_with_the_default_kind_fits_no_gp_and_imports_no_scipy() -> None:
+    """The shipped model's kind (the default, ``transient``) follows the demo's GPs along the
+    run: a fresh `mapcli assess` fits nothing, so it imports neither scipy nor scikit-learn
+    (0.3 s and more of a station's per-part latency, docs/performance.md section 3)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[1]
+    assert read_model(repo / "sample_logs/model").manifest.classifier.feature_kind == \
+        DEFAULT_FEATURE_KIND
+    code = (
+        "import sys\n"
+        "from mapcli.cli import main\n"
+        "from mapcli.model import gp\n"
+        "fits = []\n"
+        "real = gp.WrenchModel.fit\n"
+        "gp.WrenchModel.fit = classmethod(lambda cls, *a, **k: fits.append(1) or "
+        "real.__func__(cls, *a, **k))\n"
+        "sys.argv = ['mapcli', 'assess', '--json', '-m', 'sample_logs/model',\n"
+        "            'sample_logs/screwing/dataset1/rep_01.mcap']\n"
+        "try:\n    main()\nexcept SystemExit as exc:\n    code = exc.code\n"
+        "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'sklearn', "
+        "'matplotlib'})\n"
+        "print('RESULT', code, len(fits), ','.join(heavy) or '-')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], cwd=repo, capture_output=True,
+                         text=True, check=False)
+    result = [line for line in out.stdout.splitlines() if line.startswith("RESULT")]
+    assert result == ["RESULT 0 0 -"], out.stdout + out.stderr
