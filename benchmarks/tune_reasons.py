@@ -1,7 +1,9 @@
-"""Choose the reasons' threshold z and min_steps on the tuning logs (not a benchmark).
+"""Choose the reasons' rules on the tuning logs (not a benchmark): the span reasons'
+threshold z and min_steps, and the transient reasons' margin.
 
     python benchmarks/tune_reasons.py /work/tune_seed1   # made by `mapcli simulate --seed 1`
     python benchmarks/tune_reasons.py /work/tune_seed1 --success-band
+    python benchmarks/tune_reasons.py /work/tune_seed1 --transients
 
 For every dataset folder (demo.mcap + labels.csv) the demo's GPs are fitted as
 ``fit-demo`` does, every labelled run is ingested and aligned to it as ``assess``
@@ -12,13 +14,22 @@ band of the other successes, a failure against the band of all). Prints, per
 (z, min_steps) at the default floor and then per floor share at z = 3, the share of
 successes and of failures with at least one reason, and how well the largest
 ``|z|`` of a run ranks failures above successes (AUC).
+
+``--transients`` (implies ``--success-band``): each run's rises and drops against the
+range of its dataset's training successes (:func:`mapcli.reasons.transient_range`;
+again a success held out of it), per margin (:data:`~mapcli.reasons.TRANSIENT_MARGIN`,
+times the range's log width) and per fixed factor beyond the range: the share of
+successes and failures with a transient reason, and the failures left with no reason
+at all, with the span reasons (at their defaults) alone and with both; then at the
+default margin, the successes with a transient reason when the range is of only a
+few successes (a seeded draw of them, five times).
 Never run on the sample logs: they are the held-out data.
 """
 
 from __future__ import annotations
 
 import sys
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -29,13 +40,43 @@ from mapcli.labels import SUCCESS, read_labels
 from mapcli.model.axes import axis_columns, live_axes
 from mapcli.model.gp import WrenchModel
 from mapcli.model.kernel import InputScaling
-from mapcli.reasons import REASON_FLOOR_SHARE, Band, find_reasons, judging_band
+from mapcli.reasons import (
+    REASON_FLOOR_SHARE,
+    TRANSIENT_MARGIN,
+    TRANSIENT_MIN_FACTOR,
+    TRANSIENT_MIN_GOOD,
+    Band,
+    find_reasons,
+    find_transient_reasons,
+    judging_band,
+    transient_range,
+)
 
 
-def collect(root: Path, success_band: bool = False
-            ) -> list[tuple[bool, Band, np.ndarray, np.ndarray]]:
-    """(success, band, run wrench (N, n_axes), demo's range per axis (n_axes,)) per run."""
-    out: list[tuple[bool, Band, np.ndarray, np.ndarray]] = []
+@dataclass(frozen=True)
+class Judged:
+    """One labelled run as ``assess`` would judge it.
+
+    Attributes:
+        dataset: its dataset folder; ``index``: its row in that dataset's labels.
+        transients: ndarray of shape (2, n_axes), its rises and drops on the live axes.
+    """
+
+    dataset: str
+    index: int
+    success: bool
+    band: Band
+    wrench: np.ndarray  # (N, n_axes) on the band's axes
+    span: np.ndarray    # (n_axes,) the demo's range per axis
+    transients: np.ndarray
+
+    def __iter__(self):  # type: ignore[no-untyped-def]  # (success, band, wrench, span)
+        return iter((self.success, self.band, self.wrench, self.span))
+
+
+def collect(root: Path, success_band: bool = False) -> list[Judged]:
+    """Every labelled run of every dataset, judged held out (see the module notes)."""
+    out: list[Judged] = []
     for labels in sorted(root.glob("*/*/labels.csv")):
         folder = labels.parent
         settings = IngestSettings()
@@ -54,13 +95,16 @@ def collect(root: Path, success_band: bool = False
                 pool[i] = False  # the run judged is never in its own band
                 learned = fit_band(r[pool])
             band = judging_band(model, run.t, run.position, run.orientation, learned)
-            wrench = np.asarray(run.wrench)[:, list(axis_columns(live))]
-            out.append((bool(good[i]), band, wrench, np.ptp(model.wrench, axis=0)))
+            columns = list(axis_columns(live))
+            wrench = np.asarray(run.wrench)[:, columns]
+            out.append(Judged(str(folder), i, bool(good[i]), band, wrench,
+                              np.ptp(model.wrench, axis=0),
+                              np.asarray(run.transients)[:, columns]))
         print(f"{folder}: {len(out)} runs so far", file=sys.stderr)
     return out
 
 
-def rates(runs: list[tuple[bool, Band, np.ndarray, np.ndarray]], z: float, min_steps: int,
+def rates(runs: list[Judged], z: float, min_steps: int,
           share: float | None = None) -> tuple[float, float]:
     """(share of successes, share of failures) with at least one reason."""
     success = np.array([s for s, *_ in runs])
@@ -70,8 +114,64 @@ def rates(runs: list[tuple[bool, Band, np.ndarray, np.ndarray]], z: float, min_s
     return float(has[success].mean()), float(has[~success].mean())
 
 
-def main(root: str, success_band: bool = False) -> None:
-    runs = collect(Path(root), success_band)
+def transient_flags(runs: list[Judged], margin: float, min_factor: float = 1.0,
+                    n_good: int | None = None, seed: int = 0,
+                    min_good: int | None = 1) -> np.ndarray:
+    """(n_runs,) bool: the run has a transient reason against the range of its dataset's
+    other successes (``n_good`` of them drawn at random when given; ``min_good`` None:
+    mapcli's :data:`~mapcli.reasons.TRANSIENT_MIN_GOOD`)."""
+    rng = np.random.default_rng(seed)
+    flags = []
+    for run in runs:
+        pool = [r.transients for r in runs if r.dataset == run.dataset and r.success
+                and r.index != run.index]
+        if n_good is not None:
+            pool = [pool[i] for i in rng.choice(len(pool), min(n_good, len(pool)),
+                                                replace=False)]
+        good = transient_range(np.stack(pool), run.band.axes)
+        least = {} if min_good is None else {"min_good": min_good}
+        flags.append(bool(find_transient_reasons(good, run.transients, margin=margin,
+                                                 min_factor=min_factor, **least)))
+    return np.array(flags)
+
+
+def transients_table(runs: list[Judged]) -> None:
+    success = np.array([r.success for r in runs])
+    spans = np.array([bool(find_reasons(r.band, r.wrench)) for r in runs])
+    print(f"span reasons alone: successes {spans[success].mean():.1%}, failures "
+          f"{spans[~success].mean():.1%}, failures with none {(~spans[~success]).sum()} "
+          f"of {(~success).sum()}")
+    print("| rule | successes with a transient reason | failures with one | "
+          "failures with no reason (spans + transients) | successes with any reason |")
+    print("|---|---|---|---|---|")
+    rules = [(f"margin {m:g} x log width", m, 1.0) for m in (0.5, 0.75, 1.0, 1.25, 1.5, 2.0)]
+    rules += [(f"margin 1 x log width, at least x{f:g}", 1.0, f) for f in (1.1, 1.25, 1.5)]
+    rules += [(f"fixed factor x{f:g}", 0.0, f) for f in (1.25, 1.5, 2.0, 3.0)]
+    for name, margin, factor in rules:
+        flags = transient_flags(runs, margin, factor)
+        either = flags | spans
+        print(f"| {name} | {flags[success].mean():.1%} | {flags[~success].mean():.1%} | "
+              f"{(~either[~success]).sum()} | {either[success].mean():.1%} |")
+    flags = transient_flags(runs, TRANSIENT_MARGIN, TRANSIENT_MIN_FACTOR, min_good=None)
+    either = flags | spans
+    print(f"| mapcli's defaults (and no transient reason from fewer than {TRANSIENT_MIN_GOOD} "
+          f"successes) | {flags[success].mean():.1%} | {flags[~success].mean():.1%} | "
+          f"{(~either[~success]).sum()} | {either[success].mean():.1%} |")
+    print(f"| successes in the range | successes with a transient reason "
+          f"(margin {TRANSIENT_MARGIN:g}, at least x{TRANSIENT_MIN_FACTOR:g}; "
+          f"mean of 5 draws) |")
+    print("|---|---|")
+    for n_good in (3, 5, 6, 7, 8, 9):
+        shares = [transient_flags(runs, TRANSIENT_MARGIN, TRANSIENT_MIN_FACTOR, n_good,
+                                  seed)[success].mean() for seed in range(5)]
+        print(f"| {n_good} | {np.mean(shares):.1%} |")
+
+
+def main(root: str, success_band: bool = False, transients: bool = False) -> None:
+    runs = collect(Path(root), success_band or transients)
+    if transients:
+        transients_table(runs)
+        return
     success = np.array([s for s, *_ in runs])
     print(f"{len(runs)} runs: {success.sum()} successes, {(~success).sum()} failures")
     peak = np.array([np.abs(b.z(w)).max() for _, b, w, _ in runs])
@@ -95,4 +195,4 @@ def main(root: str, success_band: bool = False) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], "--success-band" in sys.argv[2:])
+    main(sys.argv[1], "--success-band" in sys.argv[2:], "--transients" in sys.argv[2:])

@@ -7,9 +7,10 @@ at a glance, with p(success) and the first reason. For each modelled wrench axis
 saying so) it shows the run (DTW-aligned onto the demo's time steps) against the
 band it is judged against (:func:`mapcli.reasons.judging_band`, at the run's own
 inputs, as wide as :func:`mapcli.reasons.find_reasons` allows), its steps off the
-band in red; the first reason's axis is framed and its time span shaded and
-labelled. Beside each axis, the run's "difference from demo" (its feature)
-against the training runs of each class, and which class that value looks like.
+band in red; the first reason's axis is framed and labelled (a span reason's time
+span shaded; a transient reason has none). Beside each axis, the run's "difference
+from demo" (its feature) against the training runs of each class, and which class
+that value looks like.
 
 A training report shows the training features per axis by class, the
 leave-one-out p(success) of every run and the leave-one-out confusion matrix.
@@ -40,7 +41,7 @@ from mapcli.errors import ModelError, ReportError, UnsafeModelFile, UsageError
 from mapcli.features import feature_width
 from mapcli.labels import FAILURE, SUCCESS
 from mapcli.model.axes import AXES, axis_columns
-from mapcli.reasons import REASON_Z, Band
+from mapcli.reasons import REASON_Z, Band, SpanReason
 
 PLOT_HINT = "pip install 'mapcli[plot]'"
 UNITS = ("N", "N", "N", "N·m", "N·m", "N·m")
@@ -446,17 +447,22 @@ def _verdict_frame(figure: Any, colour: str) -> None:
 
 
 def _highlight(ax: Any, reason: Any, colour: str = HIGHLIGHT_COLOUR) -> None:
-    """The first reason on its axis: the span shaded, the axes framed, the reason labelled.
+    """The first reason on its axis: the axes framed, the reason labelled, and a span
+    reason's span shaded (a transient reason has none: it is about the whole run).
 
     The same for a PASS (whose banner calls it a note) and a FAIL (whose banner says why).
     """
-    ax.axvspan(reason.t_start, reason.t_end, color=colour, alpha=0.22, linewidth=0,
-               zorder=0)
+    if isinstance(reason, SpanReason):
+        ax.axvspan(reason.t_start, reason.t_end, color=colour, alpha=0.22, linewidth=0,
+                   zorder=0)
+        label = (reason.short.replace(" low ", " below the band ")
+                 .replace(" high ", " above the band "))
+    else:
+        label = f"{reason.short} (whole run)"  # the banner says by how much
     for spine in ax.spines.values():
         spine.set_edgecolor(colour)
         spine.set_linewidth(3.0)
-    ax.text(0.5, 0.97, reason.short.replace(" low ", " below the band ")
-            .replace(" high ", " above the band "), transform=ax.transAxes, ha="center",
+    ax.text(0.5, 0.97, label, transform=ax.transAxes, ha="center",
             va="top", fontsize=12, fontweight="bold", color=colour, zorder=6,
             bbox={"facecolor": "white", "edgecolor": colour, "alpha": 0.9, "pad": 3})
 

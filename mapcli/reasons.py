@@ -1,5 +1,14 @@
-"""Why a run looks the way it does: the axes and time spans where it left the success band.
+"""Why a run looks the way it does: where it left the success band, and clicks unlike
+the good runs'.
 
+Two kinds of reason, two records: a :class:`SpanReason` is a stretch of time on one
+axis where the run's step-averaged wrench left its band; a :class:`TransientReason`
+has no time span: on one axis the run's sudden rises or drops
+(:attr:`~mapcli.runs.Run.transients`, the mean of the 5 largest sample-to-sample
+changes of the logged wrench: a snap's click) were well outside what the training
+successes did (:class:`TransientRange`). :data:`Reason` is either.
+
+**Spans.**
 The band a run is judged against (:func:`judging_band`) starts from the demo GP's
 posterior predictive distribution of a new measurement, noise included, at the
 RUN's own goal-relative inputs (the run DTW-aligned onto the demo's time steps):
@@ -50,17 +59,48 @@ Without a success band, what a reason says is "here the run departs from the
 demonstration"; with one, "here the run left where good runs went". Whether that
 matters is the classifier's verdict.
 
+**Transients.** ``train`` keeps, per live axis, the smallest and largest rise ``R_k``
+and drop ``D_k`` of its successes (:func:`transient_range`: what good runs' clicks
+look like, quoted as such to the operator). :func:`find_transient_reasons` flags a
+run's ``R_k`` or ``D_k`` beyond that range by more than the range's own width on a
+log scale (:data:`TRANSIENT_MARGIN`): below ``lo * (lo / hi)`` or above
+``hi * (hi / lo)``, and at least :data:`TRANSIENT_MIN_FACTOR` beyond the bound; a range
+of fewer than :data:`TRANSIENT_MIN_GOOD` successes gives none (the extremes of a
+few runs say little about where good runs end). The min and max, not a quantile
+range: with the 8-20 successes a station trains on, a robust range would drop the
+very runs that show how far good clicks go, and the reason quotes the range so an
+operator can check it against the good parts. Measured on the tuning logs only
+(``python benchmarks/tune_reasons.py /work/tune_seed1 --transients``: 210 runs, each
+against the range of its dataset's OTHER successes, as a held-out run is), with the
+span reasons (success band, defaults) beside:
+
+    successes with a transient reason: 2.7 %    failures with one: 71 %
+    failures with no reason at all: 17 of 100 with spans alone, 9 with both
+    successes with any reason: 11.8 % with spans alone, 14.5 % with both
+
+(speaker_screwing's 7 successes are too few for a range, so its runs get none; without
+that rule 3.6 % and 78 %, 5 failures without a reason. A margin of half the width:
+14.5 % vs 93 %; two widths: 0.9 % vs 40 %; a fixed factor 2 beyond the range instead:
+3.6 % vs 55 %. A range of 6 successes flags 18 % of held-out successes, of 8 6.5 %,
+of 9 5.1 %.)
+
+**Order.** Transient reasons first (the farthest outside first, by ``value / bound``),
+then the spans by severity: on the tuning logs a transient reason is the rarer on a
+good run (2.7 % of successes against 11.8 % for a span) for nearly as many failures
+(71 % against 83 %), so it is the more telling one.
+
 Nothing here prints.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 
 from mapcli.band import SuccessBand
-from mapcli.errors import FitError
+from mapcli.errors import FitError, ModelError
 from mapcli.model.axes import AXES
 from mapcli.model.gp import WrenchModel
 from mapcli.model.kernel import embed_inputs
@@ -114,7 +154,7 @@ class Band:
 
 
 @dataclass(frozen=True)
-class Reason:
+class SpanReason:
     """One stretch of time in which a run left the band on one axis.
 
     Attributes:
@@ -133,6 +173,7 @@ class Reason:
     peak_sd: float
     peak: float
     severity: float
+    kind: ClassVar[str] = "span"
 
     @property
     def unit(self) -> str:
@@ -153,10 +194,203 @@ class Reason:
                 f"{self.t_start:.1f}-{self.t_end:.1f} s")
 
     def to_json(self) -> dict[str, object]:
-        return {"axis": self.axis, "direction": self.direction,
+        return {"kind": self.kind, "axis": self.axis, "direction": self.direction,
                 "t_start_s": round(self.t_start, 3), "t_end_s": round(self.t_end, 3),
                 "peak_sd": round(self.peak_sd, 3), "peak": float(f"{self.peak:.4g}"),
                 "unit": self.unit, "text": self.text}
+
+
+TRANSIENT_MARGIN = 1.0
+"""A rise or drop is unlike the good runs' when it is beyond their range by more than
+this many times the range's width on a log scale (``ln hi - ln lo``)."""
+
+TRANSIENT_MIN_FACTOR = 1.1
+"""... and at least this factor beyond the range's bound (a range of equal values)."""
+
+TRANSIENT_MIN_GOOD = 8
+"""A range of fewer training successes than this gives no transient reasons."""
+
+CHANGES = ("rise", "drop")
+"""The rows of a run's transients (:attr:`~mapcli.runs.Run.transients`)."""
+
+_WORDS = {("rise", "below"): ("rises gentler", "rises gentle"),
+          ("rise", "above"): ("rises sharper", "rises sharp"),
+          ("drop", "below"): ("drops weaker", "drops weak"),
+          ("drop", "above"): ("drops sharper", "drops sharp")}
+
+
+@dataclass(frozen=True)
+class TransientReason:
+    """On one axis, the run's sudden rises or drops were unlike the good runs'.
+
+    No time span: a transient is the mean of the 5 largest sample-to-sample changes of
+    the logged wrench over the whole run window (:func:`mapcli.runs.wrench_transients`).
+
+    Attributes:
+        axis: the axis (``"fz"``).
+        change: ``"rise"`` or ``"drop"`` (of the value as logged, sign included).
+        direction: ``"above"`` or ``"below"`` the good runs' range.
+        value: the run's mean of its largest rises (or drops, as magnitudes), N or N·m
+            per sample.
+        good_min, good_max: the training successes' range of the same, N or N·m.
+        severity: how far outside, ``value / good_max`` or ``good_min / value`` (> 1;
+            inf for a run with none at all): what orders transient reasons.
+    """
+
+    axis: str
+    change: str
+    direction: str
+    value: float
+    good_min: float
+    good_max: float
+    severity: float
+    kind: ClassVar[str] = "transient"
+
+    @property
+    def unit(self) -> str:
+        return UNIT.get(self.axis, "")
+
+    @property
+    def text(self) -> str:
+        """``Fz drops weaker than the good runs' (largest drops 0.4 N vs 0.88-1.36 N)``."""
+        words = _WORDS[(self.change, self.direction)][0]
+        return (f"{DISPLAY.get(self.axis, self.axis)} {words} than the good runs' "
+                f"(largest {self.change}s {self.value:.3g} {self.unit} vs "
+                f"{self.good_min:.3g}-{self.good_max:.3g} {self.unit})")
+
+    @property
+    def short(self) -> str:
+        """``Fz drops weak``: for a table cell."""
+        return f"{DISPLAY.get(self.axis, self.axis)} {_WORDS[(self.change, self.direction)][1]}"
+
+    def to_json(self) -> dict[str, object]:
+        """The span reason's keys (``t_start_s``, ``t_end_s``, ``peak_sd``, ``peak`` null)
+        and ``change``, ``value``, ``good_min``, ``good_max``."""
+        return {"kind": self.kind, "axis": self.axis, "direction": self.direction,
+                "t_start_s": None, "t_end_s": None, "peak_sd": None, "peak": None,
+                "change": self.change, "value": float(f"{self.value:.4g}"),
+                "good_min": float(f"{self.good_min:.4g}"),
+                "good_max": float(f"{self.good_max:.4g}"), "unit": self.unit,
+                "text": self.text}
+
+
+Reason = SpanReason | TransientReason
+"""A reason of either kind: both have ``kind``, ``axis``, ``direction``, ``text``,
+``short``, ``severity`` and ``to_json()``; only a :class:`SpanReason` has a time span."""
+
+
+@dataclass(frozen=True)
+class TransientRange:
+    """The training successes' sudden rises and drops, per axis: their smallest and largest.
+
+    Attributes:
+        axes: the axes, one per column, a subsequence of :data:`~mapcli.model.axes.AXES`.
+        lo, hi: ndarray of shape (2, n_axes), >= 0, lo <= hi: row 0 the rises, row 1 the
+            drops (:data:`CHANGES`), N or N·m per sample.
+        n_success: how many successes the range is of.
+    """
+
+    axes: tuple[str, ...]
+    lo: np.ndarray
+    hi: np.ndarray
+    n_success: int
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain arrays, strings and an int: model data the restricted joblib loader accepts."""
+        return {"axes": list(self.axes), "lo": np.asarray(self.lo, dtype=float),
+                "hi": np.asarray(self.hi, dtype=float), "n_success": int(self.n_success)}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> TransientRange:
+        """Inverse of :meth:`to_dict`.
+
+        Raises:
+            ModelError: missing keys, wrong shapes, negative, non-finite or crossed values.
+        """
+        damaged = ("the good runs' transient range in classifier.joblib is damaged "
+                   "(wrong shapes or values); retrain the model")
+        try:
+            found = cls(axes=tuple(str(a) for a in data["axes"]),
+                        lo=np.asarray(data["lo"], dtype=float),
+                        hi=np.asarray(data["hi"], dtype=float),
+                        n_success=int(data["n_success"]))
+        except (KeyError, TypeError, ValueError):
+            raise ModelError(damaged) from None
+        shape = (len(CHANGES), len(found.axes))
+        if (found.lo.shape != shape or found.hi.shape != shape or not found.axes
+                or not set(found.axes) <= set(AXES)
+                or not np.all(np.isfinite(found.lo)) or not np.all(np.isfinite(found.hi))
+                or np.any(found.lo < 0.0) or np.any(found.hi < found.lo)
+                or found.n_success < 1):
+            raise ModelError(damaged)
+        return found
+
+
+def transient_range(transients: np.ndarray, axes: tuple[str, ...]) -> TransientRange:
+    """The range of the training successes' transients.
+
+    Args:
+        transients: ndarray of shape (n_success, 2, n_axes), each success's
+            :attr:`~mapcli.runs.Run.transients` on ``axes``.
+        axes: the axes of the last dimension.
+    """
+    values = np.asarray(transients, dtype=float)
+    if values.ndim != 3 or values.shape[0] < 1 or values.shape[1:] != (len(CHANGES), len(axes)):
+        raise FitError(f"transients of shape {values.shape} are not (n_success, 2, "
+                       f"{len(axes)})")
+    return TransientRange(tuple(axes), values.min(axis=0), values.max(axis=0),
+                          int(values.shape[0]))
+
+
+def find_transient_reasons(good: TransientRange, transients: np.ndarray, *,
+                           margin: float = TRANSIENT_MARGIN,
+                           min_factor: float = TRANSIENT_MIN_FACTOR,
+                           min_good: int = TRANSIENT_MIN_GOOD
+                           ) -> tuple[TransientReason, ...]:
+    """The rises and drops of a run well outside the good runs' range, farthest first.
+
+    Args:
+        good: the training successes' range.
+        transients: ndarray of shape (2, n_axes), the run's on ``good.axes``.
+        margin: beyond the range by more than this many times its log width.
+        min_factor: and by at least this factor.
+        min_good: none from a range of fewer successes.
+
+    Returns:
+        The reasons, by decreasing severity (ties: rises before drops, then axis order).
+    """
+    if good.n_success < min_good:
+        return ()
+    values = np.asarray(transients, dtype=float)
+    if values.shape != good.lo.shape:
+        raise FitError(f"transients of shape {values.shape} cannot be judged against a range "
+                       f"of shape {good.lo.shape}; retrain against this demo")
+    tiny = 1e-12  # a range touching 0 has an infinite log width: nothing is below it
+    lo, hi = np.maximum(good.lo, tiny), np.maximum(good.hi, tiny)
+    factor = np.maximum((hi / lo) ** margin, min_factor)
+    reasons: list[TransientReason] = []
+    for c, change in enumerate(CHANGES):
+        for k, axis in enumerate(good.axes):
+            value = float(values[c, k])
+            if value > hi[c, k] * factor[c, k]:
+                direction, severity = "above", value / hi[c, k]
+            elif value * factor[c, k] < lo[c, k]:
+                direction = "below"
+                severity = lo[c, k] / value if value > 0.0 else float("inf")
+            else:
+                continue
+            reasons.append(TransientReason(axis, change, direction, value,
+                                           float(good.lo[c, k]), float(good.hi[c, k]),
+                                           float(severity)))
+    order = sorted(range(len(reasons)), key=lambda i: (-reasons[i].severity, i))
+    return tuple(reasons[i] for i in order)
+
+
+def ordered(spans: tuple[SpanReason, ...], transients: tuple[TransientReason, ...] = ()
+            ) -> tuple[Reason, ...]:
+    """All of a run's reasons in the order they are shown: the transient ones first, then
+    the spans (each as found: most severe first); see the module notes."""
+    return (*transients, *spans)
 
 
 def judging_band(model: WrenchModel, t: np.ndarray, position: np.ndarray,
@@ -197,7 +431,7 @@ def judging_band(model: WrenchModel, t: np.ndarray, position: np.ndarray,
 
 
 def find_reasons(band: Band, wrench: np.ndarray, *, z: float = REASON_Z,
-                 min_steps: int = REASON_MIN_STEPS) -> tuple[Reason, ...]:
+                 min_steps: int = REASON_MIN_STEPS) -> tuple[SpanReason, ...]:
     """The stretches where ``wrench`` leaves ``band``, most severe first.
 
     Args:
@@ -221,7 +455,7 @@ def find_reasons(band: Band, wrench: np.ndarray, *, z: float = REASON_Z,
             for start, stop in _stretches(outside[:, k] & (signed > 0), min_steps):
                 part = slice(start, stop)
                 peak = start + int(np.argmax(signed[part]))
-                reasons.append(Reason(
+                reasons.append(SpanReason(
                     axis=axis, direction=direction, t_start=float(t[start]),
                     t_end=float(t[stop - 1]), peak_sd=float(scores[peak, k]),
                     peak=float(wrench[peak, k] - band.mean[peak, k]),

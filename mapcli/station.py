@@ -4,7 +4,8 @@ Train: fit the demo's six wrench GPs once (``fit_demo``); for each labelled
 reproduction ingest it, DTW-align it to the demo, fit its six GPs and compute
 the similarity features against the demo's; fit Gaussian Naive Bayes on them
 (``train``). Apply: the same for one new run, then p(success) and the reasons:
-where the run left its band (``assess``, :mod:`mapcli.reasons`).
+rises and drops (clicks) unlike the good runs', and where the run left its band
+(``assess``, :mod:`mapcli.reasons`).
 
 Axes that are constant in the demo (a 3-axis force sensor's torques) are not
 modelled: the demo's GPs, every run's GPs, the features and the classifier cover
@@ -72,7 +73,17 @@ from mapcli.model_store import (
     writer_lock,
 )
 from mapcli.pool import can_fork, forked_map
-from mapcli.reasons import Band, Reason, find_reasons, judging_band
+from mapcli.reasons import (
+    Band,
+    Reason,
+    SpanReason,
+    TransientRange,
+    find_reasons,
+    find_transient_reasons,
+    judging_band,
+    ordered,
+    transient_range,
+)
 from mapcli.runs import Run, load_run, run_to_bytes
 from mapcli.validation import (
     Predict,
@@ -304,6 +315,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
         need = kinds if "band" in kinds else (*kinds, "band")
         rows: dict[str, list[np.ndarray]] = {k: [] for k in need}
         logs: list[dict[str, Any]] = []
+        clicks: list[np.ndarray | None] = []  # each success's transients (2, 6), for reasons
         for example in examples:
             name = example.demo or demo
             if name not in demos:
@@ -313,6 +325,8 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                 run = prepare_run(example.path, demos[name], recover=recover)
                 for k, values in run_kind_inputs(demos[name], run, need, jobs=jobs).items():
                     rows[k].append(values)
+            if example.label == SUCCESS:
+                clicks.append(run.transients)
             logs.append({"path": _display_path(example.path), "label": example.label, "demo": name,
                          "sha256": run.meta.source.sha256})
             if progress is not None:
@@ -344,6 +358,9 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
         if band is not None:
             classifier_payload["band"] = band.to_dict()
             classifier_payload["band_demo"] = next(iter(demos))
+        good_clicks = _transient_range(clicks, axes)
+        if good_clicks is not None:
+            classifier_payload["transients"] = good_clicks.to_dict()
         files = dict(snapshot.files)
         files[CLASSIFIER_FILE] = dump_joblib(classifier_payload)
         now = utc_now()
@@ -392,8 +409,9 @@ class Assessment:
     threshold_from: str = "model"  # "model" (train's, see --max-escape) or "--threshold"
     review: str | None = None     # why a run p(success) would pass was failed instead
     reasons: tuple[Reason, ...] = ()
-    """Where the run left the band (:mod:`mapcli.reasons`), most severe first. What the
-    band says, not the verdict: a PASS can carry reasons and a FAIL none."""
+    """Rises and drops unlike the good runs', then where the run left the band
+    (:mod:`mapcli.reasons`, :func:`~mapcli.reasons.ordered`). What the band and the good
+    runs' range say, not the verdict: a PASS can carry reasons and a FAIL none."""
     run: Run | None = field(default=None, repr=False, compare=False)
     """The run as assessed (aligned to the demo): what a report picture draws."""
 
@@ -443,6 +461,7 @@ class Assessor:
     threshold: float = 0.5   # the model's pass line (train, --max-escape)
     success_band: SuccessBand | None = None  # the training successes' band (``band`` kind)
     class_counts: Mapping[str, int] = field(default_factory=dict)  # label -> training runs
+    transient_range: TransientRange | None = None  # the successes' rises and drops (reasons)
 
     def assess(self, path: str | Path, *, threshold: float | None = None,
                jobs: int | None = None, recover: bool = False) -> Assessment:
@@ -451,7 +470,7 @@ class Assessor:
         with naming(path):
             run = prepare_run(path, self.demo, recover=recover)
             features = assess_features(self, run, jobs=jobs)
-            reasons = run_reasons(self.demo, run, self.success_band)
+            reasons = run_reasons(self.demo, run, self.success_band, self.transient_range)
         p = float(self.classifier.p_success(features[None, :])[0])
         warnings = list(run.warnings)
         if run.meta.recovered:
@@ -501,11 +520,27 @@ def run_band(demo: Demo, run: Run, success: SuccessBand | None = None) -> Band:
     return judging_band(demo.model, run.t, run.position, run.orientation, success)
 
 
-def run_reasons(demo: Demo, run: Run, success: SuccessBand | None = None
-                ) -> tuple[Reason, ...]:
-    """Where ``run`` (aligned to ``demo``) left its band, most severe first."""
-    wrench = np.asarray(run.wrench)[:, list(axis_columns(demo.axes))]
-    return find_reasons(run_band(demo, run, success), wrench)
+def run_reasons(demo: Demo, run: Run, success: SuccessBand | None = None,
+                clicks: TransientRange | None = None) -> tuple[Reason, ...]:
+    """Why ``run`` (aligned to ``demo``) looks unlike the good runs
+    (:func:`mapcli.reasons.ordered`): its rises and drops outside ``clicks`` (none
+    without a range, or for a run file without transients), then where it left its band."""
+    columns = list(axis_columns(demo.axes))
+    wrench = np.asarray(run.wrench)[:, columns]
+    spans: tuple[SpanReason, ...] = find_reasons(run_band(demo, run, success), wrench)
+    if clicks is None or run.transients is None:
+        return ordered(spans)
+    return ordered(spans, find_transient_reasons(clicks, np.asarray(run.transients)[:, columns]))
+
+
+def _transient_range(clicks: Sequence[np.ndarray | None], axes: tuple[str, ...]
+                     ) -> TransientRange | None:
+    """The range of the successes' (2, 6) transients on ``axes``; None when a success
+    has none (a run file from an older mapcli)."""
+    if not clicks or any(c is None for c in clicks):
+        return None
+    columns = list(axis_columns(axes))
+    return transient_range(np.stack([np.asarray(c)[:, columns] for c in clicks]), axes)
 
 
 def load_assessor(model_dir: str | Path, *, demo: str | None = None,
@@ -575,9 +610,29 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None,
                          f"{band.mean.shape[1]} axes but demo {name!r} has "
                          f"{loaded.model.n_steps} steps of {len(axes)}", path=snapshot.path,
                          hint=retrain)
+    clicks = _stored_transient_range(payload, snapshot.path, axes)
     loaded = with_pose_tf(loaded, pose_tf or entry.pose_tf)
     counts = dict(Counter(str(label) for label in payload.get("labels", [])))
-    return Assessor(Path(model_dir), loaded, classifier, kind, threshold, band, counts)
+    return Assessor(Path(model_dir), loaded, classifier, kind, threshold, band, counts,
+                    clicks)
+
+
+def _stored_transient_range(payload: Any, model_dir: Path, axes: tuple[str, ...]
+                            ) -> TransientRange | None:
+    """The good runs' rises and drops ``train`` stored; None in a model trained before
+    they were (then there are no transient reasons)."""
+    if "transients" not in payload:
+        return None
+    retrain = "retrain: run `mapcli train` again"
+    try:
+        stored = TransientRange.from_dict(payload["transients"])
+    except ModelError:
+        raise ModelError("the good runs' rises and drops in classifier.joblib are damaged "
+                         "(wrong shapes or values)", path=model_dir, hint=retrain) from None
+    if stored.axes != axes:
+        raise ModelError(f"the good runs' rises and drops cover axes {' '.join(stored.axes)} "
+                         f"but the classifier {' '.join(axes)}", path=model_dir, hint=retrain)
+    return stored
 
 
 def _success_band(payload: Any, model_dir: Path) -> SuccessBand:

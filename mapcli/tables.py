@@ -126,7 +126,8 @@ class AssessTable:
 
 
 def why_text(result: Any) -> str:
-    """The ``why`` cell of a FAIL: its first reason, short (``Tz low 4.3-5.1 s +2 more``).
+    """The ``why`` cell of a FAIL: its first reason, short (``Tz low 4.3-5.1 s +2 more``,
+    ``Fz drops weak +1 more``); ``in band`` for a FAIL without any.
 
     Empty for a PASS: the reasons are what the band says and the verdict is the
     classifier's; today's one-demo band flags nearly every good run too

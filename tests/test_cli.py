@@ -5,7 +5,7 @@ import shutil
 
 import numpy as np
 import pytest
-from helpers.cli import run_mapcli
+from helpers.cli import REASON_KEYS, run_mapcli
 
 from mapcli.runs import load_run
 
@@ -30,7 +30,8 @@ def test_exit_codes_and_json_lines(toy_model, toy_dataset):
     assert set(record) == {"log", "verdict", "p_success", "features", "feature_kind", "demo",
                            "model", "elapsed_s", "warnings", "reasons", "threshold",
                            "threshold_from", "review"}
-    assert all(set(r) >= {"axis", "direction", "text"} for r in record["reasons"])
+    for reason in record["reasons"]:  # the keys of docs/station.md, per kind
+        assert set(reason) == REASON_KEYS[reason["kind"]], reason
     failed = run_mapcli("assess", "-m", toy_model, "--json", ok, bad)
     assert failed.returncode == 1
     assert [json.loads(line)["verdict"] for line in failed.stdout.splitlines()] == ["pass",

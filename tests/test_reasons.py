@@ -113,6 +113,13 @@ def test_a_failed_held_out_run_says_why_in_json_and_table():
     assert {r["axis"] for r in reasons} <= set(modelled)
     for r in reasons:
         assert r["direction"] in ("above", "below")
+        if r["kind"] == "transient":  # no time span (tests/test_transient_reasons.py)
+            assert r["t_start_s"] is None and r["peak_sd"] is None
+            assert r["change"] in ("rise", "drop")
+            assert (r["value"] > r["good_max"]) == (r["direction"] == "above")
+            assert r["text"].startswith(r["axis"].capitalize() + " " + r["change"])
+            continue
+        assert r["kind"] == "span"
         assert r["t_start_s"] <= r["t_end_s"]
         assert (r["peak_sd"] > 0) == (r["direction"] == "above")
         assert r["text"].startswith(r["axis"].capitalize() + " " + r["direction"])
@@ -120,5 +127,8 @@ def test_a_failed_held_out_run_says_why_in_json_and_table():
     table = run_mapcli("assess", "-m", model, "-j", "1", failed, cwd=REPO, env=wide)
     assert table.returncode == 1, table.stderr
     first = reasons[0]
+    if first["kind"] == "transient":
+        assert f"{first['axis'].capitalize()} {first['change']}s " in table.stdout
+        return
     word = "high" if first["direction"] == "above" else "low"
     assert f"{first['axis'].capitalize()} {word} {first['t_start_s']:.1f}-" in table.stdout
