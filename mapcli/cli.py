@@ -434,8 +434,9 @@ def assess(
 ) -> None:
     """Assess runs: PASS/FAIL and p(success) per log. Exit 0 all pass, 1 any fail, 2 trouble.
 
-    Each result carries its reasons: the axes and time spans where the run left its band
-    (the table's "why" column for a FAIL; "reasons" in --json).
+    Each result carries its reasons: rises and drops (clicks) unlike the good runs', and
+    the axes and time spans where the run left its band (the table's "why" column for a
+    FAIL; "reasons" in --json).
 
     With --report DIR, also writes DIR/<log stem>.png per log: the verdict, the run's six
     wrench axes against their band with the first reason highlighted, and each axis's

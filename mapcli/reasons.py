@@ -252,11 +252,13 @@ class TransientReason:
 
     @property
     def text(self) -> str:
-        """``Fz drops weaker than the good runs' (largest drops 0.4 N vs 0.88-1.36 N)``."""
+        """``Fz drops weaker than good runs (largest 0.4 vs 0.88-1.4 N)``: the run's
+        value against the good runs' range, two digits (the report's banner line is short;
+        the JSON has the values)."""
         words = _WORDS[(self.change, self.direction)][0]
-        return (f"{DISPLAY.get(self.axis, self.axis)} {words} than the good runs' "
-                f"(largest {self.change}s {self.value:.3g} {self.unit} vs "
-                f"{self.good_min:.3g}-{self.good_max:.3g} {self.unit})")
+        return (f"{DISPLAY.get(self.axis, self.axis)} {words} than good runs "
+                f"(largest {self.value:.2g} vs {self.good_min:.2g}-{self.good_max:.2g} "
+                f"{self.unit})")
 
     @property
     def short(self) -> str:

@@ -47,7 +47,7 @@ def test_weak_clicks_are_one_reason_with_the_good_runs_range():
         "transient", "fz", "drop", "below")
     assert (reason.value, reason.good_min, reason.good_max) == (0.40, 0.88, 1.36)
     assert reason.severity == pytest.approx(0.88 / 0.40)
-    assert reason.text == "Fz drops weaker than the good runs' (largest drops 0.4 N vs 0.88-1.36 N)"
+    assert reason.text == "Fz drops weaker than good runs (largest 0.4 vs 0.88-1.4 N)"
     assert reason.short == "Fz drops weak"
     assert reason.to_json() == {
         "kind": "transient", "axis": "fz", "direction": "below", "t_start_s": None,
@@ -63,7 +63,7 @@ def test_inside_or_within_the_margin_there_is_no_reason():
     assert find_transient_reasons(good_range(), run) == ()
     run[0, 1] = 0.041
     (sharp,) = find_transient_reasons(good_range(), run)
-    assert sharp.text.startswith("Tz rises sharper than the good runs' (largest rises 0.041 N·m")
+    assert sharp.text == "Tz rises sharper than good runs (largest 0.041 vs 0.01-0.02 N·m)"
 
 
 def test_the_farthest_outside_comes_first_and_a_run_without_drops_is_infinitely_far():
@@ -180,8 +180,8 @@ def test_a_run_with_weak_clicks_gets_the_transient_reason_with_the_right_numbers
     assert (first.axis, first.change, first.direction) == ("fz", "drop", "below")
     assert first.value == pytest.approx(drops(0.05, 1.0), rel=1e-9)
     assert (first.good_min, first.good_max) == pytest.approx((min(good), max(good)), rel=1e-9)
-    assert first.text == (f"Fz drops weaker than the good runs' (largest drops "
-                          f"{drops(0.05, 1.0):.3g} N vs {min(good):.3g}-{max(good):.3g} N)")
+    assert first.text == (f"Fz drops weaker than good runs (largest {drops(0.05, 1.0):.2g} "
+                          f"vs {min(good):.2g}-{max(good):.2g} N)")
     assert [r for r in weak.reasons if isinstance(r, TransientReason)] == [first]  # rises ok
     normal = assessor.assess(click_station["good"], jobs=1)
     assert not [r for r in normal.reasons if isinstance(r, TransientReason)], normal.reasons
