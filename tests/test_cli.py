@@ -1,4 +1,7 @@
-"""The command line as a station script sees it: exit codes, JSON lines, one-line errors."""
+"""The command line as a station script sees it: exit codes, JSON lines, one-line errors.
+
+The representative runs of each subcommand here are real processes (``process=True``);
+the other files run most commands in this process (see ``helpers.cli``)."""
 
 import json
 import shutil
@@ -22,7 +25,7 @@ def assert_clean_error(result, *fragments):
 
 def test_exit_codes_and_json_lines(toy_model, toy_dataset):
     ok, bad = toy_dataset / "rep_01.mcap", toy_dataset / "rep_08.mcap"
-    passed = run_mapcli("assess", "-m", toy_model, "--json", ok)
+    passed = run_mapcli("assess", "-m", toy_model, "--json", ok, process=True)
     assert passed.returncode == 0, passed.stderr
     record = json.loads(passed.stdout)
     assert record["verdict"] == "pass" and record["log"] == str(ok)
@@ -31,7 +34,7 @@ def test_exit_codes_and_json_lines(toy_model, toy_dataset):
                            "model", "elapsed_s", "warnings", "reasons", "threshold",
                            "threshold_from", "review"}
     assert all(set(r) >= {"axis", "direction", "text"} for r in record["reasons"])
-    failed = run_mapcli("assess", "-m", toy_model, "--json", ok, bad)
+    failed = run_mapcli("assess", "-m", toy_model, "--json", ok, bad, process=True)
     assert failed.returncode == 1
     assert [json.loads(line)["verdict"] for line in failed.stdout.splitlines()] == ["pass",
                                                                                     "fail"]
@@ -41,7 +44,8 @@ def test_a_bad_log_among_good_ones_exits_2_and_the_rest_are_assessed(toy_model, 
                                                                      tmp_path):
     junk = tmp_path / "junk.mcap"
     junk.write_bytes(b"\x00" * 100)
-    result = run_mapcli("assess", "-m", toy_model, "--json", toy_dataset / "rep_01.mcap", junk)
+    result = run_mapcli("assess", "-m", toy_model, "--json", toy_dataset / "rep_01.mcap", junk,
+                        process=True)
     assert result.returncode == 2
     lines = [json.loads(line) for line in result.stdout.splitlines()]
     assert lines[0]["verdict"] == "pass"
@@ -53,7 +57,7 @@ def test_model_dir_from_environment(toy_model, toy_dataset):
     import os
 
     env = {**os.environ, "MAPCLI_MODEL_DIR": str(toy_model)}
-    result = run_mapcli("assess", toy_dataset / "rep_01.mcap", env=env)
+    result = run_mapcli("assess", toy_dataset / "rep_01.mcap", env=env, process=True)
     assert result.returncode == 0, result.stderr
     assert "PASS" in result.stdout
 
@@ -67,7 +71,8 @@ def test_missing_model_is_one_clean_line(tmp_path, toy_dataset):
 
 def test_ingest_writes_npz_and_a_failure_writes_nothing(tmp_path, toy_dataset):
     out = tmp_path / "out.npz"
-    result = run_mapcli("ingest", toy_dataset / "rep_01.mcap", "-o", out, "--samples", 30)
+    result = run_mapcli("ingest", toy_dataset / "rep_01.mcap", "-o", out, "--samples", 30,
+                        process=True)
     assert result.returncode == 0, result.stderr
     run = load_run(out)
     assert run.n_steps == 30
@@ -100,15 +105,17 @@ def test_malformed_goal_is_a_usage_error(tmp_path, toy_dataset):
 
 def test_train_from_flags_and_info(tmp_path, toy_dataset):
     model = tmp_path / "m"
-    fit = run_mapcli("fit-demo", toy_dataset / "demo.mcap", "-m", model, "--samples", 40, "-j", 1)
+    fit = run_mapcli("fit-demo", toy_dataset / "demo.mcap", "-m", model, "--samples", 40, "-j", 1,
+                     process=True)
     assert fit.returncode == 0, fit.stderr
     train = run_mapcli(
         "train", "-m", model, "--features", "bhattacharyya",
         *[a for i in (1, 2, 3) for a in ("--success", toy_dataset / f"rep_0{i}.mcap")],
-        *[a for i in (5, 6, 7) for a in ("--failure", toy_dataset / f"rep_0{i}.mcap")])
+        *[a for i in (5, 6, 7) for a in ("--failure", toy_dataset / f"rep_0{i}.mcap")],
+        process=True)
     assert train.returncode == 0, train.stderr
     assert "leave-one-out accuracy" in train.stdout
-    info = run_mapcli("info", model)
+    info = run_mapcli("info", model, process=True)
     assert "features bhattacharyya" in info.stdout and "3 successes + 3 failures" in info.stdout
     log_info = run_mapcli("info", toy_dataset / "demo.mcap")
     assert "/ft_sensor/wrench" in log_info.stdout and "name contains 'goal'" in log_info.stdout
@@ -129,6 +136,6 @@ def test_train_with_one_class_is_refused_and_model_kept(tmp_path, toy_model, toy
 @pytest.mark.parametrize("command", ["ingest", "info", "fit-demo", "train", "assess",
                                      "evaluate", "simulate"])
 def test_every_help_has_an_example(command):
-    result = run_mapcli(command, "--help")
+    result = run_mapcli(command, "--help", process=True)
     assert result.returncode == 0
     assert "Example: mapcli " + command in " ".join(result.stdout.split())

@@ -1,5 +1,9 @@
 """``--cluster``: assess and evaluate on a real Dask cluster (scheduler and worker
-processes on 127.0.0.1) give what a local run gives, in order, computed on the workers."""
+processes on 127.0.0.1) give what a local run gives, in order, computed on the workers.
+
+Every ``--cluster`` run is a real ``python -m mapcli`` process (``process=True``): dask reads
+its ``DASK_*`` environment once, at import, and a client leaves threads and loggers behind;
+the local runs they are compared with run in this process."""
 
 from __future__ import annotations
 
@@ -79,7 +83,7 @@ def test_assess_on_the_cluster_equals_local_and_runs_on_the_workers(
     assert local.returncode == 2, local.stderr  # the junk log
     with get_task_stream(client) as stream:
         remote = run_mapcli("assess", "-m", toy_model, "--json",
-                            "--cluster", cluster.scheduler_address, *logs)
+                            "--cluster", cluster.scheduler_address, *logs, process=True)
     assert remote.returncode == local.returncode, remote.stderr
     assert remote.stderr == local.stderr  # the junk log's error line, named as given
     records = _records(remote.stdout)
@@ -100,7 +104,7 @@ def test_ship_logs_equals_local(toy_model, toy_dataset, tmp_path, cluster, monke
     names = [log.name for log in logs]
     local = run_mapcli("assess", "-m", toy_model, "--json", *names, cwd=here)
     shipped = run_mapcli("assess", "-m", toy_model, "--json", "--ship-logs",
-                         "--cluster", cluster.scheduler_address, *names, cwd=here)
+                         "--cluster", cluster.scheduler_address, *names, cwd=here, process=True)
     assert shipped.returncode == local.returncode == 2, shipped.stderr
     assert shipped.stderr == local.stderr
     assert [r["log"] for r in _records(shipped.stdout)] == names
@@ -120,7 +124,7 @@ def test_evaluate_on_the_cluster_equals_local(tmp_path, cluster):
     dataset = write_dataset(tmp_path / "task" / "dataset1", n_success=3, n_failure=3, seed=1)
     args = ("evaluate", dataset, "--protocol", "loo", "--features", "residual", "--json")
     local = run_mapcli(*args)
-    remote = run_mapcli(*args, "--cluster", cluster.scheduler_address)
+    remote = run_mapcli(*args, "--cluster", cluster.scheduler_address, process=True)
     assert local.returncode == remote.returncode == 0, remote.stderr
     assert_same_records(_records(local.stdout), _records(remote.stdout))
 
@@ -143,7 +147,7 @@ def test_an_unreachable_scheduler_is_one_line_naming_it(toy_model, toy_dataset):
     address = f"tcp://127.0.0.1:{_closed_port()}"
     env = {**station_env(), "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "2s"}
     result = run_mapcli("assess", "-m", toy_model, "--cluster", address,
-                        toy_dataset / "rep_01.mcap", env=env)
+                        toy_dataset / "rep_01.mcap", env=env, process=True)
     _assert_one_error_line(result, f"cannot reach the Dask scheduler at {address}")
     bad = run_mapcli("assess", "-m", toy_model, "--cluster", "no-port-here",
                      toy_dataset / "rep_01.mcap")
@@ -190,7 +194,7 @@ def test_a_worker_without_this_mapcli_is_refused(toy_model, toy_dataset, setup, 
         env = {**station_env(), "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "120s"}
         try:
             result = run_mapcli("assess", "-m", toy_model, "--cluster", address,
-                                toy_dataset / "rep_01.mcap", env=env)
+                                toy_dataset / "rep_01.mcap", env=env, process=True)
         finally:
             worker.terminate()
             worker.wait(timeout=TIMEOUT_S)

@@ -1,7 +1,8 @@
 """The model directory under real processes: readers racing writers, killed writers,
 two writers at once, and byte-for-byte determinism (issue 6).
 
-Every ``mapcli`` here is a real ``python -m mapcli`` subprocess; nothing is mocked.
+Every ``mapcli`` here is a real ``python -m mapcli`` subprocess (``run_mapcli(...,
+process=True)``); nothing is mocked.
 Two distinguishable models are trained from one demo: **A** (all eight toy runs,
 ``predictive`` features) and **B** (four of them, ``paper`` features); they give the
 assessed logs other features and p(success), and one of them another verdict.
@@ -182,7 +183,7 @@ def run_pipeline(cwd: Path, jobs: int, models: Models) -> Pipeline:
 
     def timed(name: str, *args: Any, codes: tuple[int, ...] = (0,)) -> Any:
         begun = time.perf_counter()
-        result = ok(run_mapcli(*args, cwd=cwd), *codes)
+        result = ok(run_mapcli(*args, cwd=cwd, process=True), *codes)
         seconds[name] = time.perf_counter() - begun
         return result
 
@@ -211,8 +212,9 @@ def models(tmp_path_factory: pytest.TempPathFactory, toy_dataset: Path) -> Model
 
     def train_b() -> None:
         copy_model(found.base, found.model_b)
-        ok(run_mapcli(*found.train_b("model_b"), cwd=cwd))
-        found.assess_b_stdout = ok(run_mapcli(*found.assess("model_b"), cwd=cwd), 0, 1).stdout
+        ok(run_mapcli(*found.train_b("model_b"), cwd=cwd, process=True))
+        found.assess_b_stdout = ok(run_mapcli(*found.assess("model_b"), cwd=cwd, process=True),
+                                   0, 1).stdout
 
     with ThreadPoolExecutor(2) as pool:  # run 3 starts seconds later: time stamps would show
         found.runs = list(pool.map(lambda jobs: run_pipeline(root / f"run{jobs}", jobs, found),
@@ -304,7 +306,7 @@ def test_assess_reads_the_old_or_the_new_model_while_writers_replace_it(
     def write_loop() -> None:
         i = 0
         while (time.monotonic() < deadline or i < len(writers)) and not failures:
-            result = run_mapcli(*writers[i % len(writers)], cwd=tmp_path)
+            result = run_mapcli(*writers[i % len(writers)], cwd=tmp_path, process=True)
             if result.returncode != 0:
                 failures.append(f"writer {writers[i % len(writers)][:2]}: {result.stderr}")
             writes.append(str(writers[i % len(writers)][0]))
@@ -312,7 +314,7 @@ def test_assess_reads_the_old_or_the_new_model_while_writers_replace_it(
 
     def read_loop() -> None:
         while writer.is_alive() and not failures:
-            result = run_mapcli(*models.assess(), cwd=tmp_path)
+            result = run_mapcli(*models.assess(), cwd=tmp_path, process=True)
             got = records(result.stdout, keep_model=False) if result.stdout else []
             names = [name for name, lines in expected.items() if got == lines]
             code = 1 if any(r["verdict"] == "fail" for r in got) else 0
@@ -388,7 +390,7 @@ def test_a_killed_writer_leaves_the_old_model_or_the_new_one_whole(
     reference.mkdir()
     new_model = copy_model(model_a, reference / "model")
     begun = time.perf_counter()
-    ok(run_mapcli(*args, cwd=reference))
+    ok(run_mapcli(*args, cwd=reference, process=True))
     seconds = time.perf_counter() - begun
     known = {"old": model_state(model_a), "new": model_state(new_model)}
     if command == "train":
@@ -426,9 +428,9 @@ def test_a_killed_writer_leaves_the_old_model_or_the_new_one_whole(
     os.kill(proc.pid, signal.SIGSTOP)
     try:
         with ThreadPoolExecutor(3) as pool:
-            frozen_assess = pool.submit(run_mapcli, *models.assess(), cwd=work)
-            frozen_info = pool.submit(run_mapcli, "info", "model", cwd=work)
-            second_writer = pool.submit(run_mapcli, *models.train_a(), cwd=work)
+            frozen_assess = pool.submit(run_mapcli, *models.assess(), cwd=work, process=True)
+            frozen_info = pool.submit(run_mapcli, "info", "model", cwd=work, process=True)
+            second_writer = pool.submit(run_mapcli, *models.train_a(), cwd=work, process=True)
         result = ok(frozen_assess.result(), 0, 1)
         assert result.stderr == ""
         assert records(result.stdout, keep_model=False) in (verdicts["old"], verdicts["new"])
@@ -446,7 +448,7 @@ def test_a_killed_writer_leaves_the_old_model_or_the_new_one_whole(
 
     # the next writer removes every leftover and succeeds (train A: the classifier A again)
     before = model_state(model)
-    ok(run_mapcli(*models.train_a(), cwd=work))
+    ok(run_mapcli(*models.train_a(), cwd=work, process=True))
     assert siblings(model) == ["model", "model.lock"]
     assert model_state(model) == (known["old"] if command == "train" else before)
     assert assessed(models, model) == models.expected["A"]

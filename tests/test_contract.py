@@ -84,8 +84,8 @@ def test_bad_values_of_other_commands(tmp_path, toy_dataset):
                             "see `mapcli --help`"),
 ])
 def test_usage_errors_are_one_line_and_one_json_line(args, message):
-    one_error(run_mapcli(*args), message)
-    as_json = run_mapcli(args[0], "--json", *args[1:])
+    one_error(run_mapcli(*args, process=True), message)
+    as_json = run_mapcli(args[0], "--json", *args[1:], process=True)
     assert one_error(as_json).startswith(message.split(";")[0])
     records = [json.loads(line) for line in as_json.stdout.splitlines()]
     assert len(records) == 1 and set(records[0]) == {"error"}
@@ -93,9 +93,9 @@ def test_usage_errors_are_one_line_and_one_json_line(args, message):
 
 
 def test_help_still_works_and_bare_mapcli_shows_it():
-    helped = run_mapcli("assess", "--help")
+    helped = run_mapcli("assess", "--help", process=True)
     assert helped.returncode == 0 and helped.stdout.startswith("Usage: mapcli assess")
-    bare = run_mapcli()
+    bare = run_mapcli(process=True)
     assert bare.returncode == 2 and "Commands:" in bare.stderr
 
 
@@ -117,7 +117,7 @@ def warnings_of(result) -> list[str]:
 
 
 def test_assess_warns_on_stderr_never_in_the_table_and_q_silences(toy_model, noted_log):
-    table = run_mapcli("assess", "-m", toy_model, noted_log)
+    table = run_mapcli("assess", "-m", toy_model, noted_log, process=True)
     assert table.returncode in (0, 1), table.stderr
     assert "arning" not in table.stdout and SUMMARY_NOTE not in table.stdout
     assert warnings_of(table) == [f"{STEM}{noted_log}: {SUMMARY_NOTE}"]
@@ -262,13 +262,13 @@ def test_info_on_one_log_says_file(toy_dataset):
     ("info", "Usage: mapcli info [OPTIONS] TARGET"),
 ])
 def test_help_placeholders_are_readable(command, usage):
-    text = run_mapcli(command, "--help").stdout
+    text = run_mapcli(command, "--help", process=True).stdout
     assert text.startswith(usage + "\n")
     assert not re.search(r"\{[A-Z_]+\}|<[a-z]+(\[\w+\])?>|list\[", text), text
 
 
 def test_mapcli_help_does_not_cut_command_summaries():
-    text = run_mapcli("--help", env=None).stdout
+    text = run_mapcli("--help", env=None, process=True).stdout
     commands = " ".join(text.split("Commands:")[1].split())
     assert "..." not in commands
     assert "evaluate Measure accuracy per dataset, protocol and feature kind, beside the " \

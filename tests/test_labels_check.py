@@ -72,7 +72,8 @@ def test_json_summary_equals_the_pinned_verdicts(golden_labels, expected):
     n, correct = expected["n"], expected["correct"]
     result = run_mapcli("assess", "--labels", golden_labels, "-m", MODEL, "--json",
                         "--min-accuracy", correct / n - 0.01,
-                        "--max-escape", expected["escapes"] / expected["n_failure"] + 0.01)
+                        "--max-escape", expected["escapes"] / expected["n_failure"] + 0.01,
+                        process=True)
     assert result.returncode == 0, result.stderr
     *records, last = json_lines(result)
     assert [(r["log"], r["verdict"]) for r in records] == [

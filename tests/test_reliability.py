@@ -1,13 +1,14 @@
 """Bad input through the real CLI, as a station script meets it (issue 6).
 
-Every case runs ``python -m mapcli`` in a subprocess, in an empty working
-directory, and must answer exit code 2 with exactly one ``Error: ...`` line on
-stderr that names the file and says what to do, no traceback, a JSON line with
+Every case runs the CLI's entry point (``run_mapcli``, in this process: the
+process-level contract is checked by tests/test_cli.py and tests/test_contract.py), in
+an empty working directory, and must answer exit code 2 with exactly one ``Error: ...``
+line on stderr that names the file and says what to do, no traceback, a JSON line with
 ``--json``, and nothing written or overwritten (the working directory stays
 empty, the model directory and any earlier output keep their bytes).
 
-The subprocesses of all cases run in parallel once per module (``outcomes``);
-each parametrized test then checks one case. Library-level sweeps (many
+The commands of all cases run once per module (``outcomes``); each parametrized test
+then checks one case. Library-level sweeps (many
 truncation offsets, peak memory of a long log) sit at the end.
 """
 
@@ -19,7 +20,6 @@ import struct
 import subprocess
 import sys
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -46,9 +46,6 @@ from helpers.writers import (
 from mapcli.errors import TruncatedLogError
 from mapcli.logs import read_log
 from mapcli.model_store import sha256_bytes
-
-WORKERS = 3  # subprocesses at once on the 2-core CI machine
-
 
 # --------------------------------------------------------------------------- logs to break
 
@@ -584,13 +581,9 @@ def outcomes(tmp_path_factory: pytest.TempPathFactory, toy_model: Path,
             (call.cwd / "out.npz").write_bytes(b"an earlier output that must survive")
         call.before = tree(call.watched) if call.watched else None
 
-    def run(call: Call) -> subprocess.CompletedProcess[str]:
+    for call in calls.values():  # one at a time: run_mapcli runs them in this process
         assert call.cwd is not None
-        return run_mapcli(*call.args, cwd=call.cwd)
-
-    with ThreadPoolExecutor(WORKERS) as pool:
-        for call, result in zip(calls.values(), pool.map(run, calls.values()), strict=True):
-            call.result = result
+        call.result = run_mapcli(*call.args, cwd=call.cwd)
     return Outcomes(calls, logs, targets)
 
 
