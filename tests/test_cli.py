@@ -89,10 +89,11 @@ def test_ingest_writes_npz_and_a_failure_writes_nothing(tmp_path, toy_dataset):
 
 
 def test_ingest_is_byte_reproducible(tmp_path, toy_dataset):
-    # Same bytes on one machine: both files are written here, by this test.
-    for name in ("a", "b"):
+    # Same bytes on one machine: both files are written here, by this test (one in this
+    # process, one in another).
+    for name, process in (("a", False), ("b", True)):
         assert run_mapcli("ingest", toy_dataset / "rep_03.mcap", "-o",
-                          tmp_path / f"{name}.npz").returncode == 0
+                          tmp_path / f"{name}.npz", process=process).returncode == 0
     assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "b.npz").read_bytes()
 
 

@@ -1,4 +1,5 @@
-"""The station contract of the README, through the real CLI (``python -m mapcli``): usage
+"""The station contract of the README, through the CLI's entry point (``run_mapcli``; the
+usage errors, the help and one warning case in real ``python -m mapcli`` processes): usage
 errors are one ``Error:`` line naming the option (exit 2, a JSON line with ``--json``),
 warnings go to stderr in one style and ``-q`` silences them, damaged logs get advice that
 works, ``train`` refuses what leave-one-out cannot judge, and the output reads plainly."""

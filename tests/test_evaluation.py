@@ -259,7 +259,7 @@ def cli_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_evaluate_json_carries_every_row_and_summary(task_dir, cli_cache):
     result = run_mapcli("evaluate", task_dir / "dataset1", task_dir / "dataset2", "--baselines",
                         "--features", "paper", "--folds", "2", "--json", "--corpus",
-                        "toy, seed 3", "--cache", cli_cache, "-j", "1", process=True)
+                        "toy, seed 3", "--cache", cli_cache, "-j", "1")
     assert result.returncode == 0, result.stderr
     records = [json.loads(line) for line in result.stdout.splitlines()]
     assert {r["corpus"] for r in records} == {"toy, seed 3"}
@@ -320,7 +320,8 @@ def test_markdown_groups_each_method_by_its_computed_standing(featurized):
 
 def test_evaluate_table_shows_rows_and_summary_per_protocol(task_dir, cli_cache):
     result = run_mapcli("evaluate", task_dir / "dataset1", "--features", "paper", "--protocol",
-                        "loo", "--cache", cli_cache, "-j", "1", "--corpus", "toy")
+                        "loo", "--cache", cli_cache, "-j", "1", "--corpus", "toy",
+                        process=True)  # a real process: the cache makes it cheap
     assert result.returncode == 0, result.stderr
     text = result.stdout
     assert "protocol loo: accuracy per dataset" in text

@@ -4,7 +4,7 @@ Part 4: JSON channels whose schema says nothing (``schema_id`` 0, or a
 jsonschema ``{"type": "object"}``) are classified by their first messages.
 Part 5: a hole in a stream, fewer source samples than steps, non-finite
 samples (and ``--recover``). Every behaviour is checked through the real CLI
-(``python -m mapcli`` in a subprocess) on logs written by the real writers.
+(its entry point, ``run_mapcli``) on logs written by the real writers.
 """
 
 from __future__ import annotations

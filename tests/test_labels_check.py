@@ -72,8 +72,7 @@ def test_json_summary_equals_the_pinned_verdicts(golden_labels, expected):
     n, correct = expected["n"], expected["correct"]
     result = run_mapcli("assess", "--labels", golden_labels, "-m", MODEL, "--json",
                         "--min-accuracy", correct / n - 0.01,
-                        "--max-escape", expected["escapes"] / expected["n_failure"] + 0.01,
-                        process=True)
+                        "--max-escape", expected["escapes"] / expected["n_failure"] + 0.01)
     assert result.returncode == 0, result.stderr
     *records, last = json_lines(result)
     assert [(r["log"], r["verdict"]) for r in records] == [
@@ -134,7 +133,9 @@ def test_a_mislabelled_row_is_a_disagreement(flipped_labels):
     (("--max-escape", "0.4"), 1, "escape rate 0.5 is above --max-escape 0.4"),
 ])
 def test_the_exit_code_is_the_check(flipped_labels, limits, code, missed):
-    result = run_mapcli("assess", "--labels", flipped_labels, "-m", MODEL, "-q", *limits)
+    # A real process: the exit code a station's CI sees.
+    result = run_mapcli("assess", "--labels", flipped_labels, "-m", MODEL, "-q", *limits,
+                        process=True)
     assert result.returncode == code, (result.stdout, result.stderr)
     assert result.stderr == ""
     lines = result.stdout.splitlines()

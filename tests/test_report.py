@@ -104,7 +104,7 @@ def test_the_picture_speaks_plain_words_with_ticks_on_every_strip(toy_model, toy
 def test_assess_report_is_byte_reproducible(assessed, toy_model, toy_dataset, tmp_path):
     _, pictures = assessed  # drawn in this session: same bytes is a same-machine promise
     again = run_mapcli("assess", "-m", toy_model, "-q", "--report", tmp_path,
-                       toy_dataset / "rep_08.mcap")
+                       toy_dataset / "rep_08.mcap", process=True)  # and in another process
     assert again.returncode == 1, again.stderr
     assert (tmp_path / "rep_08.png").read_bytes() == (pictures / "rep_08.png").read_bytes()
 
