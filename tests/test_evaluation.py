@@ -320,7 +320,8 @@ def test_markdown_groups_each_method_by_its_computed_standing(featurized):
 
 def test_evaluate_table_shows_rows_and_summary_per_protocol(task_dir, cli_cache):
     result = run_mapcli("evaluate", task_dir / "dataset1", "--features", "paper", "--protocol",
-                        "loo", "--cache", cli_cache, "-j", "1", "--corpus", "toy")
+                        "loo", "--cache", cli_cache, "-j", "1", "--corpus", "toy",
+                        process=True)  # a real process: the cache makes it cheap
     assert result.returncode == 0, result.stderr
     text = result.stdout
     assert "protocol loo: accuracy per dataset" in text
