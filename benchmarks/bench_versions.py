@@ -47,9 +47,17 @@ def _runner(tree: Path, argv: list[str], pycache: Path) -> object:
     env = {**os.environ, "PYTHONPATH": str(tree), "PYTHONPYCACHEPREFIX": str(pycache)}
     env.pop("MAPCLI_MODEL_DIR", None)
     env.pop("PYTHONDONTWRITEBYTECODE", None)
+    # `python -m` puts the working directory first on sys.path, ahead of PYTHONPATH (and an
+    # editable install's finder maps `mapcli` to this checkout): run each side from its own
+    # tree, and check which mapcli it imports. (Before this check both sides could run this
+    # checkout's code and the ratio was 1.00 whatever changed.)
+    where = subprocess.run([PYTHON, "-c", "import mapcli; print(mapcli.__file__)"], cwd=tree,
+                           env=env, capture_output=True, text=True, check=True).stdout.strip()
+    if not Path(where).resolve().is_relative_to(tree.resolve()):
+        sys.exit(f"the side at {tree} imports mapcli from {where}")
 
     def run() -> None:
-        result = subprocess.run([PYTHON, "-m", "mapcli", "-q", *argv], cwd=REPO, env=env,
+        result = subprocess.run([PYTHON, "-m", "mapcli", "-q", *argv], cwd=tree, env=env,
                                 capture_output=True, text=True)
         if result.returncode not in (0, 1):
             sys.exit(f"mapcli from {tree} failed: {result.stderr.strip()}")
@@ -64,9 +72,9 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=60)
     parser.add_argument("--batch-rounds", type=int, default=3)
     args = parser.parse_args()
-    model = ensure_model(args.model)
-    one = [str(task_logs(model, 1)[0])]
-    batch = [str(p) for p in task_logs(model, args.batch)]
+    model = ensure_model(args.model).resolve()
+    one = [str(task_logs(model, 1)[0].resolve())]
+    batch = [str(p.resolve()) for p in task_logs(model, args.batch)]
     with tempfile.TemporaryDirectory(prefix="mapcli-before-") as tmp:
         before = Path(tmp) / "tree"
         subprocess.run(["git", "worktree", "add", "--detach", "-q", str(before), args.before],
