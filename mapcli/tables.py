@@ -127,17 +127,19 @@ class AssessTable:
 
 def why_text(result: Any) -> str:
     """The ``why`` cell of a FAIL: its first reason, short (``Tz low 4.3-5.1 s +2 more``,
-    ``Fz drops weak +1 more``); ``in band`` for a FAIL without any.
+    ``Fz drops weak +1 more``); ``unlike training`` for a FAIL the guard decided without
+    a reason, ``no clear reason`` for one the classifier decided with the wrench inside
+    the band and the clicks inside the good runs' range.
 
-    Empty for a PASS: the reasons are what the band says and the verdict is the
-    classifier's; today's one-demo band flags nearly every good run too
-    (mapcli/reasons.py), so listing them beside a PASS would read as a contradiction.
-    Its reasons stay in ``--json`` and the report.
+    Empty for a PASS: the reasons are what the band and the clicks say and the verdict
+    is the classifier's; a good run can stray from the band here and there (on the tuning
+    seed 14.5 % of good runs carry some reason, docs/station.md), so listing them beside a
+    PASS would read as a contradiction. Its reasons stay in ``--json`` and the report.
     """
     if result.verdict == "pass":
         return ""
     if not result.reasons:
-        return "in band"
+        return "unlike training" if getattr(result, "review", None) else "no clear reason"
     more = len(result.reasons) - 1
     return result.reasons[0].short + (f" +{more} more" if more else "")
 

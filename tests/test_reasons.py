@@ -132,3 +132,19 @@ def test_a_failed_held_out_run_says_why_in_json_and_table():
         return
     word = "high" if first["direction"] == "above" else "low"
     assert f"{first['axis'].capitalize()} {word} {first['t_start_s']:.1f}-" in table.stdout
+
+
+def test_the_why_cell_of_a_fail_without_reasons_says_who_decided() -> None:
+    """A FAIL with no band or click reason is not 'in band': the guard's (review) or the
+    classifier's call, said so; a PASS shows nothing."""
+    from types import SimpleNamespace
+
+    from mapcli.tables import why_text
+
+    def result(verdict: str, review: str | None = None) -> SimpleNamespace:
+        return SimpleNamespace(verdict=verdict, reasons=(), review=review)
+
+    assert why_text(result("fail")) == "no clear reason"
+    assert why_text(result("fail", review="unlike every training run (...)")) == \
+        "unlike training"
+    assert why_text(result("pass")) == ""
