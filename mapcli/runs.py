@@ -13,7 +13,10 @@ over the overlap of the pose and wrench streams, with
   the :data:`TRANSIENT_TOP` largest rises and of the largest drops between
   consecutive wrench samples in the window (:func:`wrench_transients`): a snap-fit's
   click is a drop of a few newtons within a millisecond or two, invisible in 100
-  step means of a 4 s run.
+  step means of a 4 s run;
+* ``meta.wrench_rate_hz``: the wrench stream's sample rate in the window
+  (:func:`wrench_rate`), which the transients depend on: ``train`` stores the training
+  runs' and ``assess`` checks a run's against it.
 
 The goal is, first that applies: an explicit goal (``--goal``), the log's goal
 topic, its ``mapcli`` metadata record, else the final pose of the log with a
@@ -121,9 +124,15 @@ class RunMeta:
     warnings: tuple[str, ...] = ()
     format_version: int = RUN_FORMAT_VERSION
     mapcli_version: str = __version__
+    wrench_rate_hz: float | None = None
+    """The wrench stream's sample rate in the window (:func:`wrench_rate`); None for a
+    run file written before mapcli recorded it."""
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)  # tuples become JSON lists, as the lists they were
+        data = asdict(self)  # tuples become JSON lists, as the lists they were
+        if self.wrench_rate_hz is None:  # the key only when set: older files stay as they were
+            del data["wrench_rate_hz"]
+        return data
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> RunMeta:
@@ -140,7 +149,23 @@ class RunMeta:
                 **alignment, "reference": Source(**alignment["reference"]),
                 "channels": tuple(alignment["channels"])}),
             recovered=data["recovered"], warnings=tuple(data["warnings"]),
-            format_version=data["format_version"], mapcli_version=data["mapcli_version"])
+            format_version=data["format_version"], mapcli_version=data["mapcli_version"],
+            wrench_rate_hz=_rate_or_none(data.get("wrench_rate_hz")))
+
+
+def _rate_or_none(value: Any) -> float | None:
+    """A stored rate: None when absent, else a finite positive float.
+
+    Raises:
+        TypeError, ValueError: anything else."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TypeError("wrench_rate_hz is not a number")
+    rate = float(value)
+    if not (np.isfinite(rate) and rate > 0.0):
+        raise ValueError("wrench_rate_hz is not finite and positive")
+    return rate
 
 
 @dataclass(frozen=True)
@@ -262,6 +287,29 @@ def wrench_transients(values: np.ndarray, top: int = TRANSIENT_TOP) -> np.ndarra
     return np.vstack([np.maximum(rises, 0.0).mean(axis=0), np.maximum(-drops, 0.0).mean(axis=0)])
 
 
+def wrench_rate(t_ns: np.ndarray) -> float:
+    """The sample rate of a stream, in Hz, from its times (n,) in order (n >= 2): one over
+    its mean sample period, leaving out holes (periods longer than
+    ``max(GAP_PERIODS * median period, GAP_FLOOR_S)``, what :func:`normalize_streams`
+    warns of).
+
+    The mean period, not the median, because it counts every sample the transients are
+    taken over (a stream that drops every other sample is a stream at half the rate, as
+    its sample-to-sample changes are) and is unmoved by receive jitter and by recorders
+    that stamp messages in bursts (a median period of such stamps can be 0); leaving
+    the holes out keeps one recorder hiccup from reading as another rate. 0.0 when
+    every period is 0.
+    """
+    periods = np.diff(np.asarray(t_ns, dtype=np.int64)).astype(float)
+    positive = periods[periods > 0]
+    if len(positive) == 0:
+        return 0.0
+    limit = max(GAP_PERIODS * float(np.median(positive)), GAP_FLOOR_S * 1e9)
+    flowing = periods[periods <= limit]
+    total = float(flowing.sum())
+    return len(flowing) * 1e9 / total if total > 0 else 0.0
+
+
 def normalize_streams(streams: Any, *, samples: int = DEFAULT_SAMPLES,
                       goal: np.ndarray | None = None) -> Run:
     """Shape a log's streams into a :class:`Run`.
@@ -335,6 +383,7 @@ def normalize_streams(streams: Any, *, samples: int = DEFAULT_SAMPLES,
     wrench_steps = interval_means(tw, wrench.values, edges)
     inside = (tw >= 0.0) & (tw <= duration)
     transients = wrench_transients(wrench.values[inside])
+    rate = wrench_rate(wrench.t_ns[inside])
     position = np.column_stack([np.interp(centres, tp, pose.values[:, j]) for j in range(3)])
     orientation = geometry.slerp(tp, pose.values[:, 3:7], centres)
     rel_position, rel_orientation = to_goal_frame(position, orientation, goal_pose)
@@ -345,7 +394,8 @@ def normalize_streams(streams: Any, *, samples: int = DEFAULT_SAMPLES,
                       streams.goal_topic),
         time_base=wrench.time_base, window_ns=(start_ns, end_ns), samples=samples,
         goal=Goal(tuple(float(v) for v in goal_pose), goal_source), alignment=None,
-        recovered=bool(streams.recovered), warnings=tuple(warnings))
+        recovered=bool(streams.recovered), warnings=tuple(warnings),
+        wrench_rate_hz=rate if rate > 0 else None)
     return Run(centres, rel_position, rel_orientation, wrench_steps, meta, transients)
 
 
