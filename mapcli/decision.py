@@ -305,3 +305,75 @@ def unlike_text(unlike: Unlike) -> str:
             f"from the successes', {unlike.z_failure:.0f} from the failures'): failed for "
             "review, not passed; if this is a good part, add it to the training runs and "
             "retrain")
+
+
+RATE_TOLERANCE = 0.10
+"""How far (as a ratio, either way) a run's wrench rate may be from the training runs'
+before the model's rate-dependent features and reasons are not trusted for it: beyond
+``1 + RATE_TOLERANCE``. The rises and drops (``transient``) are per sample, so they scale
+with the sample period: a ramp's rise per sample at 1 kHz is a quarter of its rise at
+250 Hz. A sensor's own rate moves by far less than 10 % (measured with
+:func:`mapcli.runs.wrench_rate`: 250.00 Hz on every log of the sample and tuning sets
+and 200.00 Hz on the hiro logs with header stamps; 249.84-250.13 Hz with the simulated
+receive jitter of ``--time-base log``), and a reconfigured F/T sensor changes it by a
+factor (125, 250, 500, 1000 Hz...), so 10 % separates the two with room on both sides."""
+
+
+@dataclass(frozen=True)
+class TrainingRate:
+    """The training runs' wrench sample rate (:attr:`mapcli.runs.RunMeta.wrench_rate_hz`):
+    their median, smallest and largest, in Hz, and how many runs."""
+
+    median_hz: float
+    min_hz: float
+    max_hz: float
+    n_runs: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"median_hz": self.median_hz, "min_hz": self.min_hz, "max_hz": self.max_hz,
+                "n_runs": self.n_runs}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> TrainingRate:
+        """Raises: ValueError: not what :meth:`to_dict` writes (or not positive, ordered)."""
+        try:
+            rate = cls(float(data["median_hz"]), float(data["min_hz"]),
+                       float(data["max_hz"]), int(data["n_runs"]))
+        except (KeyError, TypeError, ValueError):
+            raise ValueError("not a training rate") from None
+        if not (math.isfinite(rate.max_hz) and 0.0 < rate.min_hz <= rate.median_hz
+                <= rate.max_hz and rate.n_runs >= 1):
+            raise ValueError("training rate out of order")
+        return rate
+
+
+def training_rate(rates: Sequence[float | None]) -> TrainingRate | None:
+    """The :class:`TrainingRate` of runs' rates (Hz); None when a run has none (a run
+    file from an older mapcli) or there are no runs."""
+    if not rates or any(r is None for r in rates):
+        return None
+    values = np.array(rates, dtype=float)
+    return TrainingRate(float(np.median(values)), float(values.min()), float(values.max()),
+                        len(values))
+
+
+def rate_differs(rate_hz: float, reference_hz: float,
+                 tolerance: float = RATE_TOLERANCE) -> bool:
+    """Whether two rates differ by more than ``1 + tolerance`` as a ratio, either way."""
+    low, high = sorted((rate_hz, reference_hz))
+    return not high <= (1.0 + tolerance) * low
+
+
+def odd_rates(rates: Sequence[float], tolerance: float = RATE_TOLERANCE) -> list[int]:
+    """Indices of the rates (Hz) that differ from their median by more than the tolerance
+    (:func:`rate_differs`): training runs not comparable with the others'."""
+    median = float(np.median(np.asarray(rates, dtype=float)))
+    return [i for i, r in enumerate(rates) if rate_differs(r, median, tolerance)]
+
+
+def rate_text(rate_hz: float, trained: TrainingRate, consequence: str) -> str:
+    """The operator's line for a run logged at another wrench rate than the training runs,
+    ``consequence`` saying what that did to its assessment."""
+    return (f"wrench logged at {rate_hz:.4g} Hz but the model was trained on runs logged at "
+            f"{trained.median_hz:.4g} Hz: {consequence}; log at {trained.median_hz:.4g} Hz "
+            "or retrain at this rate")

@@ -33,7 +33,16 @@ from mapcli import __version__
 from mapcli.band import SuccessBand, band_features, band_predict, fit_band, residuals, stack
 from mapcli.classifier import NaiveBayes
 from mapcli.cluster import Cluster, as_given
-from mapcli.decision import KindChoice, unlike_text, unlike_training
+from mapcli.decision import (
+    KindChoice,
+    TrainingRate,
+    odd_rates,
+    rate_differs,
+    rate_text,
+    training_rate,
+    unlike_text,
+    unlike_training,
+)
 from mapcli.demos import (
     Demo,
     check_same_axes,
@@ -44,6 +53,7 @@ from mapcli.demos import (
     run_features,
 )
 from mapcli.errors import (
+    LabelsError,
     MapcliError,
     ModelError,
     UnknownFeatureKind,
@@ -316,6 +326,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
         rows: dict[str, list[np.ndarray]] = {k: [] for k in need}
         logs: list[dict[str, Any]] = []
         clicks: list[np.ndarray | None] = []  # each success's transients (2, 6), for reasons
+        rates: list[float | None] = []  # each run's wrench rate, Hz (None: an old run file)
         for example in examples:
             name = example.demo or demo
             if name not in demos:
@@ -327,10 +338,12 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                     rows[k].append(values)
             if example.label == SUCCESS:
                 clicks.append(run.transients)
+            rates.append(run.meta.wrench_rate_hz)
             logs.append({"path": _display_path(example.path), "label": example.label, "demo": name,
                          "sha256": run.meta.source.sha256})
             if progress is not None:
                 progress(example)
+        check_one_rate(examples, rates)
         labels = [example.label for example in examples]
         axes = next(iter(demos.values())).axes
         seen = {k: kind_features(k, rows[k], labels) for k in kinds}
@@ -361,6 +374,9 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
         good_clicks = _transient_range(clicks, axes)
         if good_clicks is not None:
             classifier_payload["transients"] = good_clicks.to_dict()
+        trained_rate = training_rate(rates)
+        if trained_rate is not None:
+            classifier_payload["wrench_rate"] = trained_rate.to_dict()
         files = dict(snapshot.files)
         files[CLASSIFIER_FILE] = dump_joblib(classifier_payload)
         now = utc_now()
@@ -388,6 +404,33 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
     )
 
 
+def check_one_rate(examples: Sequence[LabelledLog], rates: Sequence[float | None]) -> None:
+    """Refuse training runs logged at different wrench rates (more than
+    :data:`~mapcli.decision.RATE_TOLERANCE` from their median): their rises and drops
+    (the ``transient`` features and the reasons' range) are per sample, so not
+    comparable. Runs without a rate (older run files) are not checked.
+
+    Raises:
+        LabelsError: naming the odd logs and their rates.
+    """
+    known = [(example, rate) for example, rate in zip(examples, rates, strict=True)
+             if rate is not None]
+    if not known:
+        return
+    odd = odd_rates([rate for _, rate in known])
+    if not odd:
+        return
+    median = float(np.median([rate for _, rate in known]))
+    named = ", ".join(f"{known[i][0].path} ({known[i][1]:.4g} Hz)" for i in odd[:3])
+    more = f" and {len(odd) - 3} more" if len(odd) > 3 else ""
+    sources = {example.source for example in examples}
+    raise LabelsError(
+        f"{len(odd)} of {len(known)} training runs were logged at another wrench rate than "
+        f"the others' {median:.4g} Hz: {named}{more}; their rises and drops (the click "
+        "features) are not comparable", path=next(iter(sources)) if len(sources) == 1 else None,
+        hint="train on runs logged at one rate (leave those out, or log them again)")
+
+
 # --- assessment ---------------------------------------------------------------
 
 
@@ -408,6 +451,7 @@ class Assessment:
     threshold: float = 0.5        # the pass line that decided: pass when p >= threshold
     threshold_from: str = "model"  # "model" (train's, see --max-escape) or "--threshold"
     review: str | None = None     # why a run p(success) would pass was failed instead
+    guard: str | None = None      # which guard wrote ``review``: "rate" or "unlike"
     reasons: tuple[Reason, ...] = ()
     """Rises and drops unlike the good runs', then where the run left the band
     (:mod:`mapcli.reasons`, :func:`~mapcli.reasons.ordered`). What the band and the good
@@ -462,6 +506,14 @@ class Assessor:
     success_band: SuccessBand | None = None  # the training successes' band (``band`` kind)
     class_counts: Mapping[str, int] = field(default_factory=dict)  # label -> training runs
     transient_range: TransientRange | None = None  # the successes' rises and drops (reasons)
+    training_rate: TrainingRate | None = None  # the training runs' wrench rate (None: no check)
+
+    def rate_off(self, run: Run) -> bool:
+        """Whether ``run``'s wrench was logged at another rate than the training runs'
+        (:func:`~mapcli.decision.rate_differs`); False when either is not known."""
+        rate = run.meta.wrench_rate_hz
+        return (self.training_rate is not None and rate is not None
+                and rate_differs(rate, self.training_rate.median_hz))
 
     def assess(self, path: str | Path, *, threshold: float | None = None,
                jobs: int | None = None, recover: bool = False) -> Assessment:
@@ -470,7 +522,9 @@ class Assessor:
         with naming(path):
             run = prepare_run(path, self.demo, recover=recover)
             features = assess_features(self, run, jobs=jobs)
-            reasons = run_reasons(self.demo, run, self.success_band, self.transient_range)
+            off_rate = self.rate_off(run)  # then the rises and drops are not comparable
+            reasons = run_reasons(self.demo, run, self.success_band,
+                                  None if off_rate else self.transient_range)
         p = float(self.classifier.p_success(features[None, :])[0])
         warnings = list(run.warnings)
         if run.meta.recovered:
@@ -483,12 +537,26 @@ class Assessor:
         unlike = unlike_training(self.classifier, features,
                                  feature_names(self.feature_kind, self.demo.axes),
                                  self.class_counts)
-        review = unlike_text(unlike) if unlike is not None and p >= line else None
-        if review is not None:
+        review, guard = None, None
+        rate, trained = run.meta.wrench_rate_hz, self.training_rate
+        if off_rate and rate is not None and trained is not None:
+            rated = self.feature_kind == "transient"
+            consequence = ("the click features depend on the rate, so the run is failed for "
+                           "review, not passed" if rated and p >= line else
+                           "the click features depend on the rate, so its FAIL is not to "
+                           "be trusted either" if rated else
+                           "its rises and drops depend on the rate, so they are not "
+                           "compared with the good runs'")
+            text = rate_text(rate, trained, consequence)
+            warnings.append(text)
+            if rated and p >= line:
+                review, guard = text, "rate"
+        if review is None and unlike is not None and p >= line:
+            review, guard = unlike_text(unlike), "unlike"
             warnings.append(review)
         return Assessment(
             log=str(path), verdict="pass" if p >= line and review is None else "fail",
-            p_success=p, threshold=line, threshold_from=source, review=review,
+            p_success=p, threshold=line, threshold_from=source, review=review, guard=guard,
             features=tuple(float(v) for v in features), feature_kind=self.feature_kind,
             demo=self.demo.name, model=str(self.model_dir),
             elapsed_s=time.perf_counter() - started, warnings=tuple(warnings),
@@ -611,10 +679,23 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None,
                          f"{loaded.model.n_steps} steps of {len(axes)}", path=snapshot.path,
                          hint=retrain)
     clicks = _stored_transient_range(payload, snapshot.path, axes)
+    rate = _stored_training_rate(payload, snapshot.path)
     loaded = with_pose_tf(loaded, pose_tf or entry.pose_tf)
     counts = dict(Counter(str(label) for label in payload.get("labels", [])))
     return Assessor(Path(model_dir), loaded, classifier, kind, threshold, band, counts,
-                    clicks)
+                    clicks, rate)
+
+
+def _stored_training_rate(payload: Any, model_dir: Path) -> TrainingRate | None:
+    """The training runs' wrench rate ``train`` stored; None in a model trained before it
+    was (then no run's rate is checked)."""
+    if "wrench_rate" not in payload:
+        return None
+    try:
+        return TrainingRate.from_dict(payload["wrench_rate"])
+    except ValueError:
+        raise ModelError("the training runs' wrench rate in classifier.joblib is damaged",
+                         path=model_dir, hint="retrain: run `mapcli train` again") from None
 
 
 def _stored_transient_range(payload: Any, model_dir: Path, axes: tuple[str, ...]

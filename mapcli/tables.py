@@ -128,7 +128,8 @@ class AssessTable:
 def why_text(result: Any) -> str:
     """The ``why`` cell of a FAIL: its first reason, short (``Tz low 4.3-5.1 s +2 more``,
     ``Fz drops weak +1 more``); ``unlike training`` for a FAIL the guard decided without
-    a reason, ``no clear reason`` for one the classifier decided with the wrench inside
+    a reason, ``wrench rate`` for one the rate guard decided (logged at another rate than
+    the training runs), ``no clear reason`` for one the classifier decided with the wrench inside
     the band and the clicks inside the good runs' range.
 
     Empty for a PASS: the reasons are what the band and the clicks say and the verdict
@@ -138,6 +139,8 @@ def why_text(result: Any) -> str:
     """
     if result.verdict == "pass":
         return ""
+    if getattr(result, "guard", None) == "rate":
+        return "wrench rate"  # the rate guard decided: the reasons are not what failed it
     if not result.reasons:
         return "unlike training" if getattr(result, "review", None) else "no clear reason"
     more = len(result.reasons) - 1
