@@ -313,10 +313,12 @@ before the model's rate-dependent features and reasons are not trusted for it: b
 ``1 + RATE_TOLERANCE``. The rises and drops (``transient``) are per sample, so they scale
 with the sample period: a ramp's rise per sample at 1 kHz is a quarter of its rise at
 250 Hz. A sensor's own rate moves by far less than 10 % (measured with
-:func:`mapcli.runs.wrench_rate`: 250.00 Hz on every log of the sample and tuning sets
-and 200.00 Hz on the hiro logs with header stamps; 249.84-250.13 Hz with the simulated
-receive jitter of ``--time-base log``), and a reconfigured F/T sensor changes it by a
-factor (125, 250, 500, 1000 Hz...), so 10 % separates the two with room on both sides."""
+:func:`mapcli.runs.wrench_rate`, ``benchmarks/research_wrench_rate.py``: 250.00 Hz on
+every log of the sample and tuning sets and 200.00 Hz on the hiro logs with header
+stamps; 249.84-250.14 Hz with the simulated receive jitter of ``--time-base log``, where
+one over the median period gives 247.8-253.1 Hz), and a reconfigured F/T sensor changes
+it by a factor (125, 250, 500, 1000 Hz...), so 10 % separates the two with room on both
+sides."""
 
 
 @dataclass(frozen=True)
