@@ -141,8 +141,12 @@ Methods (rows): **`mapcli`** is exactly what `fit-demo` + `train` + `assess` do 
 shipped defaults, including the choice `train` makes by itself: `--features auto` keeps
 the `{default}` features unless 5-fold cross-validation on the training split favours
 another label-free kind by at least 3 runs (`mapcli/decision.py`); Gaussian Naive Bayes;
-pass line 0.5 (`mapcli/validation.py` `station_feature_kinds` / `station_classifier` /
-`station_predict`): the row every claim is about. `paper`, `bhattacharyya`,
+pass line 0.5 and the "unlike every training run" guard (`mapcli/validation.py`
+`station_feature_kinds` / `station_classifier` / `station_predict`): the row every claim is
+about. The one check of `assess` it leaves out is the wrench-rate guard (a run logged more
+than 10 % off the training runs' rate is failed for review), which cannot fire here: every
+log of a corpus is at one rate (250 Hz sample and tuning logs, 200 Hz HIRO;
+`python benchmarks/research_wrench_rate.py`). `paper`, `bhattacharyya`,
 `predictive`, `residual`, `transient` and `band` are the feature kinds, each forced, with the same
 classifier ([method.md](method.md)). Baselines (`mapcli/baselines.py`): `envelope` (a
 per-step min/max band of the successful training runs' wrench with a margin fitted on the
