@@ -171,11 +171,14 @@ class ClassifierEntry:
     max_escape: float | None = None
     feature_choice: Mapping[str, Any] | None = None  # decision.KindChoice.to_dict()
     pose_tf: str | None = None  # train --pose-tf: the TF chain the runs' pose came from
+    wrench_rate_hz: float | None = None  # the training runs' median wrench rate (for `info`)
 
     def to_dict(self) -> dict[str, Any]:
         data = self._to_dict()
         if self.pose_tf is not None:  # the key only when set: older manifests stay as they were
             data["pose_tf"] = self.pose_tf
+        if self.wrench_rate_hz is not None:
+            data["wrench_rate_hz"] = self.wrench_rate_hz
         return data
 
     def _to_dict(self) -> dict[str, Any]:
@@ -204,7 +207,9 @@ class ClassifierEntry:
                                else float(data["max_escape"])),
                    feature_choice=(dict(data["feature_choice"]) if isinstance(
                        data.get("feature_choice"), dict) else None),
-                   pose_tf=None if data.get("pose_tf") is None else str(data["pose_tf"]))
+                   pose_tf=None if data.get("pose_tf") is None else str(data["pose_tf"]),
+                   wrench_rate_hz=(None if data.get("wrench_rate_hz") is None
+                                   else float(data["wrench_rate_hz"])))
 
 
 @dataclass(frozen=True)

@@ -387,7 +387,8 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
             loo_accuracy=float(np.mean((loo >= chosen.threshold)
                                        == (np.array(labels) == SUCCESS))),
             trained=now, threshold=chosen.threshold, max_escape=max_escape,
-            feature_choice=chosen.choice.to_dict(), pose_tf=pose_tf)
+            feature_choice=chosen.choice.to_dict(), pose_tf=pose_tf,
+            wrench_rate_hz=None if trained_rate is None else trained_rate.median_hz)
         manifest = replace(snapshot.manifest, updated=now, classifier=classifier)
         write_model(directory, manifest, files)
     actual = np.array(labels) == SUCCESS

@@ -202,6 +202,12 @@ def model_info(console: Any, snapshot: Any, this_version: str = "") -> None:
     console.print(f"  accuracy {c.loo_accuracy:.1%} leave-one-out")
     if c.pose_tf:
         console.print(f"  pose     from TF {c.pose_tf} (train --pose-tf; assess reads logs so)")
+    if c.wrench_rate_hz is not None:
+        from mapcli.decision import RATE_TOLERANCE
+
+        console.print(f"  wrench   logged at {c.wrench_rate_hz:.4g} Hz (the training runs' median; "
+                      f"a run more than {RATE_TOLERANCE:.0%} off is failed for review with "
+                      "the transient features)", markup=False)
     console.print(f"  trained  {c.trained} against "
                   f"{', '.join(sorted(trained_against)) or '-'}")
 

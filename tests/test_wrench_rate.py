@@ -155,6 +155,22 @@ def test_train_stores_the_training_runs_rate(station: dict[str, Path]) -> None:
         pytest.approx(250.0, rel=1e-9), 11)
 
 
+def test_info_shows_the_training_rate_from_the_manifest_and_old_manifests_load(
+        station: dict[str, Path], tmp_path: Path) -> None:
+    """`mapcli info` reads the manifest only: the classifier entry carries the training
+    runs' median rate; a manifest written before it (no key) loads and shows no line."""
+    from mapcli.model_store import ClassifierEntry, read_model
+
+    entry = read_model(station["model"]).manifest.classifier
+    assert entry is not None and entry.wrench_rate_hz == pytest.approx(250.0, rel=1e-9)
+    shown = run_mapcli("info", station["model"])
+    assert shown.returncode == 0
+    assert "wrench   logged at 250 Hz" in shown.stdout
+    older = {k: v for k, v in entry.to_dict().items() if k != "wrench_rate_hz"}
+    assert ClassifierEntry.from_dict(older).wrench_rate_hz is None
+    assert "wrench_rate_hz" not in ClassifierEntry.from_dict(older).to_dict()
+
+
 def test_a_run_at_four_times_the_rate_is_failed_for_review(station: dict[str, Path]) -> None:
     from mapcli.station import load_assessor
 
