@@ -33,7 +33,7 @@ from mapcli.evaluation import featurize, load_dataset
 from mapcli.labels import SUCCESS
 from mapcli.metrics import verdict_stats
 from mapcli.validation import folds as loo_folds
-from mapcli.validation import station_feature_kinds, station_predict, stratified_folds
+from mapcli.validation import station_predict, station_rows, stratified_folds
 
 LOG_ODDS_LIMIT = 700.0
 """Log-odds are clipped to this magnitude before calibration (exp overflows beyond)."""
@@ -146,10 +146,11 @@ def _from_log_odds(log_odds: np.ndarray) -> np.ndarray:
 
 
 def predict(method: str, features: dict[str, np.ndarray], train: np.ndarray,
-            test: np.ndarray, labels: list[str], max_escape: float) -> np.ndarray:
+            test: np.ndarray, labels: list[str], max_escape: float,
+            demo_transients: np.ndarray) -> np.ndarray:
     train_y = [labels[i] for i in train]
     if method == "shipped":  # exactly train's default (mapcli.validation.station_predict)
-        x = np.stack([features[k] for k in station_feature_kinds()], axis=1)
+        x = station_rows(features, demo_transients)
         return station_predict(x[train], train_y, x[test])
     if method in CANDIDATES:
         return _from_log_odds(_log_odds(features[method][train], train_y,
@@ -202,7 +203,7 @@ def main(argv: list[str]) -> int:
                 for test in splits:
                     train = np.setdiff1d(np.arange(len(labels)), test)
                     p[test] = predict(method, d.features, train, test, labels,
-                                      args.max_escape)
+                                      args.max_escape, d.demo_transients)
                 labels_all += labels
                 p_all.append(p)
             s = verdict_stats(labels_all, np.concatenate(p_all),

@@ -29,13 +29,16 @@ import math
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from mapcli.labels import SUCCESS
 from mapcli.metrics import wilson_interval
 from mapcli.validation import cross_validate, nb_predict
+
+if TYPE_CHECKING:
+    from mapcli.reasons import TransientReason
 
 
 def escape_threshold(p_success: np.ndarray, labels: Sequence[str], max_escape: float) -> float:
@@ -305,6 +308,13 @@ def unlike_text(unlike: Unlike) -> str:
             f"from the successes', {unlike.z_failure:.0f} from the failures'): failed for "
             "review, not passed; if this is a good part, add it to the training runs and "
             "retrain")
+
+
+def click_text(reason: TransientReason) -> str:
+    """The operator's line for a run the click guard failed
+    (:func:`mapcli.reasons.weak_click`)."""
+    return (f"{reason.text}: failed for review, not passed; if this is a good part, add it "
+            "to the training runs and retrain")
 
 
 RATE_TOLERANCE = 0.10

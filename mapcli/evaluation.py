@@ -63,8 +63,8 @@ from mapcli.validation import (
     ASSESS_THRESHOLD,
     Predict,
     nb_predict,
-    station_feature_kinds,
     station_predict,
+    station_rows,
 )
 
 PROTOCOLS = ("states", "demos", "loo")
@@ -133,6 +133,9 @@ class FeaturizedDataset:
     residual_var: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))
     """(n_runs, N, n_axes) the demo's predictive variance there: the ``band`` kind's
     features depend on the training split, so these are kept, not features."""
+    demo_transients: np.ndarray = field(default_factory=lambda: np.ones((2, 0)))
+    """(2, n_axes) the demo's own rises and drops: the click guard judges runs' relative
+    to their demo's (:func:`mapcli.validation.station_rows`)."""
 
 
 _NOT_IN_FEATURES = ("cli.py", "cli_parsing.py", "__main__.py", "tables.py", "pictures.py",
@@ -229,7 +232,16 @@ def featurize(dataset: Dataset, *, settings: IngestSettings = IngestSettings(),
                              durations=np.array([float(d) for d in rows["duration"]]),
                              peaks=np.vstack(rows["peak"])[:, columns], axes=demo.axes,
                              residuals=np.stack(rows["band_r"]),
-                             residual_var=np.stack(rows["band_v"]))
+                             residual_var=np.stack(rows["band_v"]),
+                             demo_transients=_demo_transients(demo_run, columns))
+
+
+def _demo_transients(demo_run: Run, columns: list[int]) -> np.ndarray:
+    """The demo's rises and drops on its live axes (2, n_axes); ones (no guard's range
+    moves) for a demo file from an older mapcli without them."""
+    if demo_run.transients is None:
+        return np.ones((2, len(columns)))
+    return np.asarray(demo_run.transients)[:, columns]
 
 
 def _log_entry(demo: Demo, log: Path, given: str | None = None, *, jobs: int | None = 1
@@ -341,7 +353,7 @@ def _inputs(data: FeaturizedDataset, method: str) -> np.ndarray:
     runs' residuals and variances, (n, N, 2 n_axes) (:func:`mapcli.band.stack`), from
     which each split fits its own band (:func:`mapcli.band.band_predict`)."""
     if method == STATION:
-        return np.concatenate([data.features[k] for k in station_feature_kinds()], axis=1)
+        return station_rows(data.features, data.demo_transients)
     if method == "band":
         return stack(data.residuals, data.residual_var)
     if method in LABEL_FREE_KINDS:

@@ -78,23 +78,43 @@ span reasons (success band, defaults) beside:
     failures with no reason at all: 17 of 100 with spans alone, 9 with both
     successes with any reason: 11.8 % with spans alone, 14.5 % with both
 
-(speaker_screwing's 7 successes are too few for a range, so its runs get none; without
-that rule 3.6 % and 78 %, 5 failures without a reason. A margin of half the width:
-14.5 % vs 93 %; two widths: 0.9 % vs 40 %; a fixed factor 2 beyond the range instead:
-3.6 % vs 55 %. A range of 6 successes flags 18 % of held-out successes, of 8 6.5 %,
-of 9 5.1 %.)
+**Relative to the demo.** What ``train`` keeps is each success's rises and drops
+divided by those of the demo it was trained against (``relative``; a model trained
+before that kept them in newtons): another demo of the same task, pressed harder or
+softer, moves its runs' clicks with it. ``assess`` scales the range back to newtons
+with the demo it assesses against (:meth:`TransientRange.in_units_of`), so the text
+quotes the good runs' clicks as this demo would have them; against the demo it was
+trained on that is exactly the training successes' range.
 
-**Order.** Transient reasons first (the farthest outside first, by ``value / bound``),
-then the spans by severity: on the tuning logs a transient reason is the rarer on a
-good run (2.7 % of successes against 11.8 % for a span) for nearly as many failures
-(71 % against 83 %), so it is the more telling one.
+**The click guard.** A run whose rise or drop on some axis is weaker than every good
+run's, by more than :data:`CLICK_GUARD_MARGIN` times the range's log width (and at
+least :data:`TRANSIENT_MIN_FACTOR`), is never passed (:func:`weak_click`): ``assess``
+fails it for review whatever Naive Bayes says. A missing or weak click is how a snap
+that did not seat shows in the raw wrench; Naive Bayes weighs that one feature no more
+than seventeen others. Measured on the tuning logs only
+(``python benchmarks/research_click_guard.py /work/tune_seed1 --cache CACHE``; the
+``mapcli`` row, pooled over 11 datasets; escapes of 100 failures, false rejects of 110
+successes in states)::
 
-Nothing here prints.
+    guard                 states   escapes  false rej.  Brier   loo     demos
+    off                   93.8 %   7        6           0.064   93.3 %  57.5 %
+    margin 1.0            95.2 %   3        7           0.051   94.3 %  55.6 %
+    margin 1.5 (shipped)  95.7 %   3        6           0.049   94.8 %  57.2 %
+    margin 2.0            95.2 %   4        6           0.053   94.8 %  57.8 %
+    margin 3.0            94.3 %   6        6           0.060   93.8 %  58.3 %
+    1.5, sharper too      95.7 %   3        6           0.049   94.8 %  57.2 %
+    1.5, range in newtons 95.7 %   3        6           0.049   94.8 %  56.7 %
+
+Weaker only, and relative to the demo: on the tuning logs both are ties with the
+alternatives (at most two runs of 360, in demos); weaker because a sharper click than any good
+run's is not how a snap fails, relative because another demo moves its runs' clicks
+(the seed's eq. 6 normalises for the same reason). Both were settled after the HIRO
+demos row had been seen (docs/evaluation.md says so).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
 import numpy as np
@@ -210,6 +230,11 @@ TRANSIENT_MIN_FACTOR = 1.1
 TRANSIENT_MIN_GOOD = 8
 """A range of fewer training successes than this gives no transient reasons."""
 
+CLICK_GUARD_MARGIN = 1.5
+"""A rise or drop weaker than the good runs' by more than this many times their range's
+log width fails the run for review (:func:`weak_click`; chosen on the tuning logs,
+module notes)."""
+
 CHANGES = ("rise", "drop")
 """The rows of a run's transients (:attr:`~mapcli.runs.Run.transients`)."""
 
@@ -296,11 +321,24 @@ class TransientRange:
     lo: np.ndarray
     hi: np.ndarray
     n_success: int
+    relative: bool = False
+    """True: ``lo`` and ``hi`` are ratios to the demo's own rises and drops (what
+    ``train`` keeps); False: N or N·m (:meth:`in_units_of` gives those)."""
+
+    def in_units_of(self, demo_transients: np.ndarray) -> TransientRange:
+        """The range in newtons for a demo whose rises and drops are ``demo_transients``
+        (2, n_axes) on :attr:`axes`; a range already in newtons is returned as is."""
+        if not self.relative:
+            return self
+        scale = np.maximum(np.asarray(demo_transients, dtype=float), TRANSIENT_SCALE_FLOOR)
+        return replace(self, lo=self.lo * scale, hi=self.hi * scale, relative=False)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain arrays, strings and an int: model data the restricted joblib loader accepts."""
+        """Plain arrays, strings, an int and a bool: model data the restricted joblib
+        loader accepts."""
         return {"axes": list(self.axes), "lo": np.asarray(self.lo, dtype=float),
-                "hi": np.asarray(self.hi, dtype=float), "n_success": int(self.n_success)}
+                "hi": np.asarray(self.hi, dtype=float), "n_success": int(self.n_success),
+                "relative": bool(self.relative)}
 
     @classmethod
     def from_dict(cls, data: Any) -> TransientRange:
@@ -315,8 +353,9 @@ class TransientRange:
             found = cls(axes=tuple(str(a) for a in data["axes"]),
                         lo=np.asarray(data["lo"], dtype=float),
                         hi=np.asarray(data["hi"], dtype=float),
-                        n_success=int(data["n_success"]))
-        except (KeyError, TypeError, ValueError):
+                        n_success=int(data["n_success"]),
+                        relative=bool(data.get("relative", False)))
+        except (KeyError, TypeError, ValueError, AttributeError):
             raise ModelError(damaged) from None
         shape = (len(CHANGES), len(found.axes))
         if (found.lo.shape != shape or found.hi.shape != shape or not found.axes
@@ -328,12 +367,14 @@ class TransientRange:
         return found
 
 
-def transient_range(transients: np.ndarray, axes: tuple[str, ...]) -> TransientRange:
+def transient_range(transients: np.ndarray, axes: tuple[str, ...], *,
+                    relative: bool = False) -> TransientRange:
     """The range of the training successes' transients.
 
     Args:
         transients: ndarray of shape (n_success, 2, n_axes), each success's
-            :attr:`~mapcli.runs.Run.transients` on ``axes``.
+            :attr:`~mapcli.runs.Run.transients` on ``axes`` (``relative``: divided by
+            its demo's, :func:`relative_transients`).
         axes: the axes of the last dimension.
     """
     values = np.asarray(transients, dtype=float)
@@ -341,7 +382,29 @@ def transient_range(transients: np.ndarray, axes: tuple[str, ...]) -> TransientR
         raise FitError(f"transients of shape {values.shape} are not (n_success, 2, "
                        f"{len(axes)})")
     return TransientRange(tuple(axes), values.min(axis=0), values.max(axis=0),
-                          int(values.shape[0]))
+                          int(values.shape[0]), relative)
+
+
+TRANSIENT_SCALE_FLOOR = 1e-9
+"""A demo's rise or drop is taken as at least this (N or N·m per sample) when runs' are
+divided by it (the ``ln`` floor of :data:`mapcli.features.TRANSIENT_FLOOR`)."""
+
+
+def relative_transients(run_transients: np.ndarray, demo_transients: np.ndarray
+                        ) -> np.ndarray:
+    """A run's rises and drops as ratios to its demo's, both (2, n_axes), each at least
+    :data:`TRANSIENT_SCALE_FLOOR`. (2, n_axes)"""
+    return (np.maximum(np.asarray(run_transients, dtype=float), TRANSIENT_SCALE_FLOOR)
+            / np.maximum(np.asarray(demo_transients, dtype=float), TRANSIENT_SCALE_FLOOR))
+
+
+def weak_click(good: TransientRange, transients: np.ndarray) -> TransientReason | None:
+    """The click guard: the run's rise or drop farthest below the good runs' range by
+    more than :data:`CLICK_GUARD_MARGIN` times its log width (at least
+    :data:`TRANSIENT_MIN_FACTOR`), or None; never from fewer than
+    :data:`TRANSIENT_MIN_GOOD` successes. ``transients`` (2, n_axes) in the range's units."""
+    return next((r for r in find_transient_reasons(good, transients, margin=CLICK_GUARD_MARGIN)
+                 if r.direction == "below"), None)
 
 
 def find_transient_reasons(good: TransientRange, transients: np.ndarray, *,

@@ -36,6 +36,7 @@ from mapcli.cluster import Cluster, as_given
 from mapcli.decision import (
     KindChoice,
     TrainingRate,
+    click_text,
     odd_rates,
     rate_differs,
     rate_text,
@@ -88,11 +89,14 @@ from mapcli.reasons import (
     Reason,
     SpanReason,
     TransientRange,
+    TransientReason,
     find_reasons,
     find_transient_reasons,
     judging_band,
     ordered,
+    relative_transients,
     transient_range,
+    weak_click,
 )
 from mapcli.runs import Run, load_run, run_to_bytes
 from mapcli.validation import (
@@ -337,7 +341,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                 for k, values in run_kind_inputs(demos[name], run, need, jobs=jobs).items():
                     rows[k].append(values)
             if example.label == SUCCESS:
-                clicks.append(run.transients)
+                clicks.append(_relative_clicks(run, demos[name]))
             rates.append(run.meta.wrench_rate_hz)
             logs.append({"path": _display_path(example.path), "label": example.label, "demo": name,
                          "sha256": run.meta.source.sha256})
@@ -452,7 +456,7 @@ class Assessment:
     threshold: float = 0.5        # the pass line that decided: pass when p >= threshold
     threshold_from: str = "model"  # "model" (train's, see --max-escape) or "--threshold"
     review: str | None = None     # why a run p(success) would pass was failed instead
-    guard: str | None = None      # which guard wrote ``review``: "rate" or "unlike"
+    guard: str | None = None      # which guard wrote ``review``: "rate", "unlike", "clicks"
     reasons: tuple[Reason, ...] = ()
     """Rises and drops unlike the good runs', then where the run left the band
     (:mod:`mapcli.reasons`, :func:`~mapcli.reasons.ordered`). What the band and the good
@@ -516,6 +520,15 @@ class Assessor:
         return (self.training_rate is not None and rate is not None
                 and rate_differs(rate, self.training_rate.median_hz))
 
+    def weak_click(self, run: Run) -> TransientReason | None:
+        """The click guard (:func:`mapcli.reasons.weak_click`): the run's rise or drop
+        far weaker than every good run's, or None (also without a range, or for a run
+        file without transients)."""
+        if self.transient_range is None or run.transients is None:
+            return None
+        columns = list(axis_columns(self.demo.axes))
+        return weak_click(self.transient_range, np.asarray(run.transients)[:, columns])
+
     def assess(self, path: str | Path, *, threshold: float | None = None,
                jobs: int | None = None, recover: bool = False) -> Assessment:
         """Assess one log; ``threshold`` None: the model's pass line."""
@@ -554,6 +567,10 @@ class Assessor:
                 review, guard = text, "rate"
         if review is None and unlike is not None and p >= line:
             review, guard = unlike_text(unlike), "unlike"
+            warnings.append(review)
+        weak = self.weak_click(run) if not off_rate else None
+        if review is None and weak is not None and p >= line:
+            review, guard = click_text(weak), "clicks"
             warnings.append(review)
         return Assessment(
             log=str(path), verdict="pass" if p >= line and review is None else "fail",
@@ -602,14 +619,35 @@ def run_reasons(demo: Demo, run: Run, success: SuccessBand | None = None,
     return ordered(spans, find_transient_reasons(clicks, np.asarray(run.transients)[:, columns]))
 
 
+def _relative_clicks(run: Run, demo: Demo) -> np.ndarray | None:
+    """The run's (2, 6) transients relative to its demo's
+    (:func:`~mapcli.reasons.relative_transients`); None when either has none (a run or
+    demo file from an older mapcli)."""
+    if run.transients is None or demo.run.transients is None:
+        return None
+    return relative_transients(run.transients, demo.run.transients)
+
+
 def _transient_range(clicks: Sequence[np.ndarray | None], axes: tuple[str, ...]
                      ) -> TransientRange | None:
-    """The range of the successes' (2, 6) transients on ``axes``; None when a success
-    has none (a run file from an older mapcli)."""
+    """The range of the successes' (2, 6) transients relative to their demos' on
+    ``axes``; None when a success has none."""
     if not clicks or any(c is None for c in clicks):
         return None
     columns = list(axis_columns(axes))
-    return transient_range(np.stack([np.asarray(c)[:, columns] for c in clicks]), axes)
+    return transient_range(np.stack([np.asarray(c)[:, columns] for c in clicks]), axes,
+                           relative=True)
+
+
+def _clicks_for(demo: Demo, stored: TransientRange | None) -> TransientRange | None:
+    """The good runs' range in newtons for ``demo`` (:meth:`TransientRange.in_units_of`);
+    None without one, or for a relative range and a demo file without transients."""
+    if stored is None or not stored.relative:
+        return stored
+    if demo.run.transients is None:
+        return None
+    columns = list(axis_columns(demo.axes))
+    return stored.in_units_of(np.asarray(demo.run.transients)[:, columns])
 
 
 def load_assessor(model_dir: str | Path, *, demo: str | None = None,
@@ -679,7 +717,7 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None,
                          f"{band.mean.shape[1]} axes but demo {name!r} has "
                          f"{loaded.model.n_steps} steps of {len(axes)}", path=snapshot.path,
                          hint=retrain)
-    clicks = _stored_transient_range(payload, snapshot.path, axes)
+    clicks = _clicks_for(loaded, _stored_transient_range(payload, snapshot.path, axes))
     rate = _stored_training_rate(payload, snapshot.path)
     loaded = with_pose_tf(loaded, pose_tf or entry.pose_tf)
     counts = dict(Counter(str(label) for label in payload.get("labels", [])))

@@ -55,21 +55,70 @@ def station_classifier(features: Mapping[str, np.ndarray], labels: Sequence[str]
 def station_predict(train_x: np.ndarray, train_y: Sequence[str],
                     test_x: np.ndarray) -> np.ndarray:
     """:data:`Predict` of the ``mapcli`` row: ``train`` with its defaults on the training
-    rows, applied to the test rows. Rows (n, width) put the features of
-    :func:`station_feature_kinds` side by side, in order (:func:`split_kinds`).
+    rows, applied to the test rows. Rows (n, width) are :func:`station_rows`.
     p(success) (m,), already on assess's scale: a pass when ``>= ASSESS_THRESHOLD``; a
-    run ``assess`` would fail as unlike every training run
-    (:func:`mapcli.decision.unlike_training`) is given p just below the line, so its
-    verdict is assess's."""
+    run ``assess`` would fail for review, as unlike every training run
+    (:func:`mapcli.decision.unlike_training`) or by the click guard
+    (:func:`mapcli.reasons.weak_click`), is given p just below the line, so its verdict
+    is assess's."""
     kinds = station_feature_kinds()
     if len(set(train_y)) < 2:
         return np.full(len(test_x), 1.0 if train_y[0] == SUCCESS else 0.0)
-    chosen = station_classifier(split_kinds(train_x, kinds), train_y)
-    x = split_kinds(test_x, kinds)[chosen.kind]
+    chosen = station_classifier(_split_station_rows(train_x, kinds)[0], train_y)
+    x = _split_station_rows(test_x, kinds)[0][chosen.kind]
     p = chosen.p_success(x)
-    # A run assess fails as unlike every training run counts as a fail here too.
-    return np.where(chosen.passes(x) | (p < ASSESS_THRESHOLD), p,
+    passes = chosen.passes(x) & ~weak_clicks(train_x, train_y, test_x)
+    return np.where(passes | (p < ASSESS_THRESHOLD), p,
                     np.minimum(p, np.nextafter(ASSESS_THRESHOLD, 0.0)))
+
+
+def station_rows(features: Mapping[str, np.ndarray], demo_transients: np.ndarray
+                 ) -> np.ndarray:
+    """The rows :func:`station_predict` takes, one per run: the features of
+    :func:`station_feature_kinds` side by side, in order, then ``ln`` of the rises and
+    drops of the demo the run's features are against (``demo_transients`` (2, n_axes),
+    floored as the ``transient`` features are), for the click guard. (n, width)"""
+    from mapcli.features import TRANSIENT_FLOOR
+
+    x = np.concatenate([features[k] for k in station_feature_kinds()], axis=1)
+    demo = np.log(np.maximum(np.asarray(demo_transients, dtype=float), TRANSIENT_FLOOR))
+    return np.concatenate([x, np.tile(demo.ravel(), (len(x), 1))], axis=1)
+
+
+def _split_station_rows(x: np.ndarray, kinds: Sequence[str]
+                        ) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """:func:`station_rows` back to kind -> (n, feature width) features, and each run's
+    rises and drops as ratios to its demo's (:func:`mapcli.reasons.relative_transients`),
+    (n, 2, n_axes); (n, 0, n_axes) when ``transient`` is not among ``kinds``."""
+    from mapcli.features import feature_width
+
+    x = np.asarray(x)
+    n_axes = x.shape[1] // (sum(feature_width(k, 1) for k in kinds) + 2)
+    features = split_kinds(x[:, :-2 * n_axes], kinds)
+    if "transient" not in features:
+        return features, np.zeros((len(x), 0, n_axes))
+    own = features["transient"][:, n_axes:]   # ln R_k, ln D_k (features.py)
+    relative = np.exp(own - x[:, -2 * n_axes:]).reshape(len(x), 2, n_axes)
+    return features, relative
+
+
+def weak_clicks(train_x: np.ndarray, train_y: Sequence[str], test_x: np.ndarray
+                ) -> np.ndarray:
+    """Which test runs the click guard fails (:func:`mapcli.reasons.weak_click`): each
+    one's rises and drops relative to its demo's against the range of the training
+    successes' relative ones, as ``train`` keeps it and ``assess`` applies it. Rows are
+    :func:`station_rows`. (m,) bool"""
+    from mapcli.reasons import transient_range, weak_click
+
+    kinds = station_feature_kinds()
+    train_clicks = _split_station_rows(train_x, kinds)[1]
+    test_clicks = _split_station_rows(test_x, kinds)[1]
+    good = train_clicks[np.asarray(train_y) == SUCCESS]
+    if good.shape[1] == 0 or len(good) == 0:
+        return np.zeros(len(test_clicks), dtype=bool)
+    axes = tuple(str(k) for k in range(good.shape[2]))
+    clicks = transient_range(good, axes, relative=True)
+    return np.array([weak_click(clicks, row) is not None for row in test_clicks], dtype=bool)
 
 
 def split_kinds(x: np.ndarray, kinds: Sequence[str]) -> dict[str, np.ndarray]:

@@ -254,13 +254,23 @@ def test_an_old_model_without_the_rate_assesses_without_the_check(
     write_model(old, snapshot.manifest, {**snapshot.files, CLASSIFIER_FILE: dump_joblib(payload)})
     assessor = load_assessor(old)
     assert assessor.training_rate is None
+    # the good runs' click range is still there: at 4x the rate the rises per sample are a
+    # quarter, so the click guard fails both runs for review, without a rate warning
+    weak = assessor.assess(station["weak_1000"], jobs=1)
+    assert (weak.verdict, weak.guard) == ("fail", "clicks")
+    assert not any("Hz" in w for w in weak.warnings)
+    # a model from before both (no rate, no click range): no check at all
+    del payload["transients"]
+    write_model(old, snapshot.manifest, {**snapshot.files, CLASSIFIER_FILE: dump_joblib(payload)})
+    assessor = load_assessor(old)
+    assert assessor.training_rate is None and assessor.transient_range is None
     fast = assessor.assess(station["at_1000"], jobs=1)
     new = load_assessor(station["model"]).assess(station["at_1000"], jobs=1)
     assert fast.p_success == new.p_success
     assert (fast.verdict, fast.review) == ("pass", None)
     assert not any("Hz" in w for w in fast.warnings)
     weak = assessor.assess(station["weak_1000"], jobs=1)
-    assert weak.verdict == "pass"   # a failed part escapes: what the stored rate prevents
+    assert weak.verdict == "pass"   # a failed part escapes: what the stored checks prevent
     damaged = {**payload, "wrench_rate": {"median_hz": -1.0, "min_hz": 1.0, "max_hz": 1.0,
                                           "n_runs": 3}}
     write_model(old, snapshot.manifest, {**snapshot.files, CLASSIFIER_FILE: dump_joblib(damaged)})
@@ -278,7 +288,10 @@ def test_an_old_run_file_without_the_rate_is_assessed_without_the_check(
     old = save_run(replace(run, meta=replace(run.meta, wrench_rate_hz=None)),
                    tmp_path / "old.npz")
     result = assessor.assess(old, jobs=1)
-    assert result.review is None and not any("Hz" in w for w in result.warnings)
+    assert result.guard != "rate" and not any("Hz" in w for w in result.warnings)
+    # no rate check, but its rises per sample are a quarter of the good runs': the click
+    # guard fails it for review
+    assert (result.verdict, result.guard) == ("fail", "clicks")
 
 
 def test_another_kind_only_warns_and_leaves_out_the_rises_and_drops_reasons(

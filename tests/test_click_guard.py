@@ -1,0 +1,170 @@
+"""The click guard: a run whose click is far weaker than every good run's is never
+passed, whatever Naive Bayes says; the good runs' range is kept relative to the demo's
+clicks, so it moves with another demo of the same task.
+
+The station is the click station of ``test_wrench_rate`` (real ROS 2 writer): eight
+good runs with clicks of 2.2-3.4 N, three weak failures."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers.cli import run_mapcli
+from test_wrench_rate import build_model, click_log, write_station_logs
+
+from mapcli.errors import ModelError
+from mapcli.evaluation import featurize, load_dataset
+from mapcli.ingest import IngestSettings
+from mapcli.reasons import (
+    CLICK_GUARD_MARGIN,
+    TRANSIENT_MIN_GOOD,
+    TransientRange,
+    TransientReason,
+    transient_range,
+    weak_click,
+)
+from mapcli.validation import station_predict, station_rows, weak_clicks
+
+
+@pytest.fixture(scope="module")
+def station(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    root = tmp_path_factory.mktemp("clicks")
+    write_station_logs(root)
+    return {"root": root, "model": build_model(root, "transient"),
+            "good": click_log(root / "new_good.mcap", slope=0.05, click=2.8, seed=300),
+            "faint": click_log(root / "new_faint.mcap", slope=0.05, click=0.3, seed=301),
+            # the demo of another station pressing twice as hard, clicks twice as big
+            "strong_demo": click_log(root / "strong_demo.mcap", slope=0.10, click=5.6,
+                                     seed=302)}
+
+
+# --- the rule -------------------------------------------------------------------------
+
+
+def _range(lo: float, hi: float, n: int = TRANSIENT_MIN_GOOD) -> TransientRange:
+    values = np.linspace(lo, hi, n)[:, None, None] * np.ones((n, 2, 1))
+    return transient_range(values, ("fz",))
+
+
+def test_only_a_click_weaker_than_the_margin_allows_is_guarded() -> None:
+    good = _range(1.0, 2.0)
+    edge = 1.0 / 2.0 ** CLICK_GUARD_MARGIN       # lo * (lo / hi) ** margin
+    assert weak_click(good, np.array([[edge * 1.01], [1.5]])) is None
+    found = weak_click(good, np.array([[edge * 0.99], [1.5]]))
+    assert isinstance(found, TransientReason)
+    assert (found.axis, found.change, found.direction) == ("fz", "rise", "below")
+    assert weak_click(good, np.array([[1.5], [100.0]])) is None     # sharper: not guarded
+    few = _range(1.0, 2.0, TRANSIENT_MIN_GOOD - 1)
+    assert weak_click(few, np.array([[1e-3], [1e-3]])) is None     # too few good runs
+    tight = _range(1.0, 1.0)                                        # a range of equal runs
+    assert weak_click(tight, np.array([[1 / 1.09], [1.0]])) is None
+    assert weak_click(tight, np.array([[1 / 1.11], [1.0]])) is not None
+
+
+def test_a_relative_range_is_scaled_by_the_demo_and_round_trips() -> None:
+    rel = transient_range(np.array([[[0.5], [1.0]], [[1.0], [2.0]]]), ("fz",), relative=True)
+    newtons = rel.in_units_of(np.array([[4.0], [3.0]]))
+    assert not newtons.relative
+    assert np.array_equal(newtons.lo, [[2.0], [3.0]]) and np.array_equal(newtons.hi,
+                                                                          [[4.0], [6.0]])
+    assert newtons.in_units_of(np.array([[9.0], [9.0]])) is newtons  # already newtons
+    back = TransientRange.from_dict(rel.to_dict())
+    assert back.relative and np.array_equal(back.hi, rel.hi)
+    older = {k: v for k, v in rel.to_dict().items() if k != "relative"}
+    assert not TransientRange.from_dict(older).relative   # a model from before: newtons
+    with pytest.raises(ModelError):
+        TransientRange.from_dict({**rel.to_dict(), "lo": np.array([[-1.0], [1.0]])})
+
+
+# --- assess ---------------------------------------------------------------------------
+
+
+def test_a_faint_click_is_failed_for_review_even_when_the_classifier_passes_it(
+        station: dict[str, Path]) -> None:
+    from mapcli.station import load_assessor
+    from mapcli.tables import why_text
+
+    assessor = load_assessor(station["model"])
+    assert assessor.transient_range is not None and not assessor.transient_range.relative
+    good = assessor.assess(station["good"], threshold=0.0, jobs=1)
+    assert (good.verdict, good.guard, good.review) == ("pass", None, None)
+    faint = assessor.assess(station["faint"], threshold=0.0, jobs=1)   # p >= 0: a pass by p
+    assert (faint.verdict, faint.guard) == ("fail", "clicks")
+    assert faint.review is not None and faint.review in faint.warnings
+    assert faint.review.startswith("Fz ") and "weaker than good runs" in faint.review
+    assert "failed for review, not passed" in faint.review
+    assert why_text(faint).startswith("Fz ")           # the guard's reason leads the cell
+
+
+def test_json_and_exit_code_of_a_guarded_run(station: dict[str, Path]) -> None:
+    result = run_mapcli("assess", "-m", station["model"], "--json", "-j", "1",
+                        "--threshold", "0", station["good"], station["faint"])
+    assert result.returncode == 1, result.stderr
+    good, faint = (json.loads(line) for line in result.stdout.splitlines())
+    assert (good["verdict"], faint["verdict"]) == ("pass", "fail")
+    assert faint["review"] and "weaker than good runs" in faint["review"]
+    assert faint["reasons"][0]["kind"] == "transient"
+    assert faint["reasons"][0]["direction"] == "below"
+
+
+def test_against_a_demo_with_twice_the_clicks_the_good_range_doubles(
+        station: dict[str, Path], tmp_path: Path) -> None:
+    """train kept the successes' clicks relative to their demo's (2.8 N clicks); against
+    a demo of twice the force, the same good runs' range reads twice as large, so its
+    own good run (twice the force too) is not guarded and the old good run is."""
+    from mapcli.station import fit_demo, load_assessor
+
+    model = tmp_path / "model"
+    shutil.copytree(station["model"], model)
+    fit_demo(model, station["strong_demo"], name="strong",
+             settings=IngestSettings(samples=40), jobs=1)
+    own = load_assessor(model)
+    strong = load_assessor(model, demo="strong")
+    assert own.transient_range is not None and strong.transient_range is not None
+    fz = 2
+    ratio = (np.asarray(strong.demo.run.transients)[:, fz]
+             / np.asarray(own.demo.run.transients)[:, fz])
+    assert np.all(ratio > 1.5)                           # the strong demo's clicks are bigger
+    assert np.allclose(strong.transient_range.lo[:, 0] / own.transient_range.lo[:, 0],
+                       ratio, rtol=1e-12)
+    assert strong.weak_click(strong.demo.run) is None   # the strong demo's own clicks
+    run = click_log(tmp_path / "strong_good.mcap", slope=0.10, click=5.2, seed=303)
+    from mapcli.ingest import prepare_run
+
+    assert strong.weak_click(prepare_run(run, strong.demo)) is None
+    assert own.weak_click(prepare_run(station["faint"], own.demo)) is not None
+
+
+# --- evaluate's mapcli row ------------------------------------------------------------
+
+
+def test_the_mapcli_row_guards_what_assess_guards(station: dict[str, Path],
+                                                  tmp_path: Path) -> None:
+    """The rows evaluate trains and tests on carry the demo's clicks; the click guard
+    there (validation.weak_clicks) fails exactly the runs assess's guard fails."""
+    from mapcli.ingest import prepare_run
+    from mapcli.station import load_assessor
+
+    settings = IngestSettings(samples=40)
+    trained = featurize(load_dataset(station["root"]), settings=settings, jobs=1,
+                        cache=tmp_path / "cache")
+    held = tmp_path / "held"
+    held.mkdir()
+    (held / "demo.mcap").write_bytes((station["root"] / "demo.mcap").read_bytes())
+    logs = {"good": station["good"], "faint": station["faint"]}
+    for name, log in logs.items():
+        (held / f"{name}.mcap").write_bytes(log.read_bytes())
+    (held / "labels.csv").write_text("log,label\ngood.mcap,success\nfaint.mcap,failure\n")
+    tested = featurize(load_dataset(held), settings=settings, jobs=1, cache=tmp_path / "cache")
+    train_x = station_rows(trained.features, trained.demo_transients)
+    test_x = station_rows(tested.features, tested.demo_transients)
+    guarded = weak_clicks(train_x, trained.labels, test_x)
+    assessor = load_assessor(station["model"])
+    assert list(guarded) == [assessor.weak_click(prepare_run(log, assessor.demo)) is not None
+                             for log in logs.values()] == [False, True]
+    p = station_predict(train_x, trained.labels, test_x)
+    assert p[1] < 0.5                                   # a fail in the row, as in assess
