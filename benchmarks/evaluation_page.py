@@ -141,9 +141,13 @@ Methods (rows): **`mapcli`** is exactly what `fit-demo` + `train` + `assess` do 
 shipped defaults, including the choice `train` makes by itself: `--features auto` keeps
 the `{default}` features unless 5-fold cross-validation on the training split favours
 another label-free kind by at least 3 runs (`mapcli/decision.py`); Gaussian Naive Bayes;
-pass line 0.5 and the "unlike every training run" guard (`mapcli/validation.py`
-`station_feature_kinds` / `station_classifier` / `station_predict`): the row every claim is
-about. The one check of `assess` it leaves out is the wrench-rate guard (a run logged more
+pass line 0.5, the "unlike every training run" guard and the click guard (a click far
+weaker than every training success's, relative to its demo's, is failed for review;
+`mapcli/validation.py` `station_feature_kinds` / `station_classifier` / `station_predict`):
+the row every claim is about. The click guard's two tied design choices (weaker clicks
+only, range relative to the demo) were settled after its HIRO `demos` row had been seen:
+that row is not a clean held-out test of them (`mapcli/reasons.py` module notes).
+The one check of `assess` it leaves out is the wrench-rate guard (a run logged more
 than 10 % off the training runs' rate is failed for review), which cannot fire here: every
 log of a corpus is at one rate (250 Hz sample and tuning logs, 200 Hz HIRO;
 `python benchmarks/research_wrench_rate.py`). `paper`, `bhattacharyya`,
