@@ -343,14 +343,19 @@ def assessment_figure(view: AssessView) -> Any:
     else:
         more = f" (+{len(reasons) - 1} more)" if len(reasons) > 1 else ""
         why = f"{'note' if passed else 'why'}: {first.text}{more}"
+    review = getattr(a, "review", None)
+    decided = ("FAIL, for review: the classifier alone would pass it" if review
+               else a.verdict.upper())
     lines = [a.log,
-             f"p(success) {a.p_success:.3f}: {a.verdict.upper()} (threshold {view.threshold:g})"
+             f"p(success) {a.p_success:.3f}: {decided} (threshold {view.threshold:g})"
              f"{dtw}", why,
              f"model {_short(a.model, 36)}, demo {a.demo}, trained on "
              f"{view.training.labels.count(SUCCESS)} good + "
              f"{view.training.labels.count(FAILURE)} failed",
              "right of each axis: this run's difference from the demo vs the training runs"]
-    lines += [f"warning: {w}" for w in a.warnings[:1]]  # all of them are in the table/JSON
+    # the guard's line first: it is what decided; all of them are in the table/JSON
+    warned = ([review] if review else []) + [w for w in a.warnings if w != review]
+    lines += [f"warning: {w}" for w in warned[:1]]
     _banner(figure, (0.015, 0.845, 0.97, 0.14), "PASS" if passed else "FAIL", colour,
             f"p(success) {a.p_success:.2f}", lines)
 

@@ -168,3 +168,21 @@ def test_the_mapcli_row_guards_what_assess_guards(station: dict[str, Path],
                              for log in logs.values()] == [False, True]
     p = station_predict(train_x, trained.labels, test_x)
     assert p[1] < 0.5                                   # a fail in the row, as in assess
+
+
+def test_the_report_picture_says_the_guard_decided(station: dict[str, Path]) -> None:
+    from matplotlib.text import Text
+
+    from mapcli.pictures import assessment_figure, assessment_view
+    from mapcli.station import load_assessor
+
+    assessor = load_assessor(station["model"])
+    faint = assessor.assess(station["faint"], threshold=0.0, jobs=1)
+    words = " ".join(t.get_text() for t in assessment_figure(
+        assessment_view(assessor, faint, threshold=0.0)).findobj(Text))
+    assert "FAIL, for review: the classifier alone would pass it" in words
+    assert "warning: Fz drops weaker than good runs" in words
+    good = assessor.assess(station["good"], threshold=0.0, jobs=1)
+    words = " ".join(t.get_text() for t in assessment_figure(
+        assessment_view(assessor, good, threshold=0.0)).findobj(Text))
+    assert "for review" not in words and ": PASS (threshold 0)" in words
