@@ -58,9 +58,10 @@ LATENCY_TARGET_S = 0.6
 BATCH_TARGET = 40.0
 NEEDED = "import numpy, threadpoolctl, joblib, mcap.reader, mcap_ros2.decoder, typer"
 # Not needed to assess: heavy third-party packages (scipy included: the assess path's
-# linear algebra is numpy's), and mapcli's modules that only train, report, evaluate or
-# simulate use (matplotlib and scikit-learn live there).
-HEAVY = ("scipy", "sklearn", "matplotlib", "PIL", "pandas", "torch", "IPython",
+# linear algebra is numpy's; pydantic, which typer 0.29 parses options through), and
+# mapcli's modules that only train, report, evaluate or simulate use (matplotlib and
+# scikit-learn live there).
+HEAVY = ("scipy", "sklearn", "matplotlib", "PIL", "pandas", "torch", "IPython", "pydantic",
          "mapcli.pictures", "mapcli.evaluation", "mapcli.baselines", "mapcli.sim")
 
 

@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Annotated, Any, NoReturn, TypeVar
 
 import typer
-from typer._click import exceptions as click_errors  # typer >= 0.29 vendors click here
+from typer._click import exceptions as click_errors  # typer >= 0.28 vendors click here
 
 from mapcli import __version__
 from mapcli.cli_parsing import (

@@ -8,11 +8,12 @@ README promises (naming the option and where to look).
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from typer._click import exceptions as click_errors  # typer >= 0.29 vendors click here
+from typer._click import exceptions as click_errors  # typer >= 0.28 vendors click here
 from typer.core import TyperCommand, TyperGroup
 
 from mapcli.errors import UsageError
@@ -161,9 +162,14 @@ def _shown(value: Any) -> str:
     return str(value)
 
 
-# Typer (through pydantic) rejects a value with one of these error types.
+# Typer 0.29+ (through pydantic) rejects a value with one of these error types ...
 _CONVERSIONS = {"int_parsing": "must be a whole number", "int_from_float": "must be a whole number",
                 "float_parsing": "must be a number", "bool_parsing": "must be true or false"}
+# ... and typer 0.28 (click's types) with ``'abc' is not a valid float.``
+_CLICK_MESSAGE = re.compile(
+    r"^(?P<value>.*) is not a valid (?P<type>float|int|integer|boolean)\.?$")
+_CLICK_TYPES = {"float": "must be a number", "int": "must be a whole number",
+                "integer": "must be a whole number", "boolean": "must be true or false"}
 
 
 def _bad_value(error: Any) -> str:
@@ -175,6 +181,12 @@ def _bad_value(error: Any) -> str:
         first = details()[0]
         what = _CONVERSIONS.get(first.get("type"), "has an invalid value")
         return f"{what} (got {_shown(first.get('input'))})"
+    found = _CLICK_MESSAGE.match(str(error.message))
+    if found:
+        value = found["value"]
+        if len(value) >= 2 and value[0] == value[-1] and value[0] in "'\"":
+            value = value[1:-1]  # click quotes the value it rejects
+        return f"{_CLICK_TYPES[found['type']]} (got {_shown(value)})"
     return f"has an invalid value ({error.message})"
 
 
