@@ -329,7 +329,8 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
         need = kinds if "band" in kinds else (*kinds, "band")
         rows: dict[str, list[np.ndarray]] = {k: [] for k in need}
         logs: list[dict[str, Any]] = []
-        clicks: list[np.ndarray | None] = []  # each success's transients (2, 6), for reasons
+        clicks: list[tuple[np.ndarray | None, np.ndarray | None]] = []  # each success's
+        # transients (2, 6), as logged and relative to its demo's: for reasons, click guard
         rates: list[float | None] = []  # each run's wrench rate, Hz (None: an old run file)
         for example in examples:
             name = example.demo or demo
@@ -341,7 +342,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                 for k, values in run_kind_inputs(demos[name], run, need, jobs=jobs).items():
                     rows[k].append(values)
             if example.label == SUCCESS:
-                clicks.append(_relative_clicks(run, demos[name]))
+                clicks.append((run.transients, _relative_clicks(run, demos[name])))
             rates.append(run.meta.wrench_rate_hz)
             logs.append({"path": _display_path(example.path), "label": example.label, "demo": name,
                          "sha256": run.meta.source.sha256})
@@ -628,15 +629,18 @@ def _relative_clicks(run: Run, demo: Demo) -> np.ndarray | None:
     return relative_transients(run.transients, demo.run.transients)
 
 
-def _transient_range(clicks: Sequence[np.ndarray | None], axes: tuple[str, ...]
-                     ) -> TransientRange | None:
-    """The range of the successes' (2, 6) transients relative to their demos' on
-    ``axes``; None when a success has none."""
-    if not clicks or any(c is None for c in clicks):
-        return None
+def _transient_range(clicks: Sequence[tuple[np.ndarray | None, np.ndarray | None]],
+                     axes: tuple[str, ...]) -> TransientRange | None:
+    """The range of the successes' (2, 6) transients on ``axes``: relative to their
+    demos' when every success and demo has them, else in newtons when every success has
+    them (a demo file from an older mapcli), else None (a run file from one)."""
     columns = list(axis_columns(axes))
-    return transient_range(np.stack([np.asarray(c)[:, columns] for c in clicks]), axes,
-                           relative=True)
+    for k, relative in ((1, True), (0, False)):
+        values = [pair[k] for pair in clicks]
+        if values and all(v is not None for v in values):
+            return transient_range(np.stack([np.asarray(v)[:, columns] for v in values]),
+                                   axes, relative=relative)
+    return None
 
 
 def _clicks_for(demo: Demo, stored: TransientRange | None) -> TransientRange | None:
