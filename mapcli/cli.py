@@ -329,9 +329,9 @@ def train(
     demo: Annotated[str, typer.Option(
         metavar="NAME", help="Demo the features are computed against.")] = "default",
     features: Annotated[str, typer.Option(
-        metavar="KIND", help="auto: keep residual unless 5-fold cross-validation on these "
-        "runs clearly favours bhattacharyya or predictive; or force a kind: residual, "
-        "band, bhattacharyya, predictive, paper (the seed's).")] = "auto",
+        metavar="KIND", help="auto: keep transient unless 5-fold cross-validation on these "
+        "runs clearly favours residual, bhattacharyya or predictive; or force a kind: "
+        "transient, residual, band, bhattacharyya, predictive, paper (the seed's).")] = "auto",
     max_escape: Annotated[float | None, typer.Option(
         metavar="RATE", callback=fraction,
         help="Set the pass line so that at most RATE of the failed runs pass, held out "

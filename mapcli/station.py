@@ -513,6 +513,7 @@ class Assessor:
     class_counts: Mapping[str, int] = field(default_factory=dict)  # label -> training runs
     transient_range: TransientRange | None = None  # the successes' rises and drops (reasons)
     training_rate: TrainingRate | None = None  # the training runs' wrench rate (None: no check)
+    other_demo: str | None = None  # warning: the classifier was not trained against this demo
 
     def rate_off(self, run: Run) -> bool:
         """Whether ``run``'s wrench was logged at another rate than the training runs'
@@ -542,6 +543,8 @@ class Assessor:
                                   None if off_rate else self.transient_range)
         p = float(self.classifier.p_success(features[None, :])[0])
         warnings = list(run.warnings)
+        if self.other_demo:
+            warnings.append(self.other_demo)
         if run.meta.recovered:
             warnings.append("log was damaged: assessed what could be recovered (--recover)")
         ignored = ignored_axes_warning(self.demo, run)
@@ -725,8 +728,18 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None,
     rate = _stored_training_rate(payload, snapshot.path)
     loaded = with_pose_tf(loaded, pose_tf or entry.pose_tf)
     counts = dict(Counter(str(label) for label in payload.get("labels", [])))
+    other = None if name in trained else other_demo_text(name, sorted(trained))
     return Assessor(Path(model_dir), loaded, classifier, kind, threshold, band, counts,
-                    clicks, rate)
+                    clicks, rate, other)
+
+
+def other_demo_text(name: str, trained: Sequence[str]) -> str:
+    """The warning for runs assessed against a demo the classifier was not trained
+    against: its features move with the demo (docs/method.md, across demonstrations)."""
+    return (f"the classifier was trained against demo {', '.join(trained) or '-'}, not "
+            f"{name!r}: its features move with the demo, so expect good parts to fail "
+            f"(measured: most good runs of another demo fail); train against {name!r} "
+            f"(`mapcli train --demo {name}`)")
 
 
 def _stored_training_rate(payload: Any, model_dir: Path) -> TrainingRate | None:
