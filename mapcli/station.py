@@ -728,7 +728,8 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None,
     rate = _stored_training_rate(payload, snapshot.path)
     loaded = with_pose_tf(loaded, pose_tf or entry.pose_tf)
     counts = dict(Counter(str(label) for label in payload.get("labels", [])))
-    other = None if name in trained else other_demo_text(name, sorted(trained))
+    # (a manifest from before trained_against was recorded names none: no warning)
+    other = None if name in trained or not trained else other_demo_text(name, sorted(trained))
     return Assessor(Path(model_dir), loaded, classifier, kind, threshold, band, counts,
                     clicks, rate, other)
 
@@ -736,7 +737,7 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None,
 def other_demo_text(name: str, trained: Sequence[str]) -> str:
     """The warning for runs assessed against a demo the classifier was not trained
     against: its features move with the demo (docs/method.md, across demonstrations)."""
-    return (f"the classifier was trained against demo {', '.join(trained) or '-'}, not "
+    return (f"the classifier was trained against demo {', '.join(trained)}, not "
             f"{name!r}: its features move with the demo, so expect good parts to fail "
             f"(measured: most good runs of another demo fail); train against {name!r} "
             f"(`mapcli train --demo {name}`)")
