@@ -147,9 +147,9 @@ weaker than every training success's, relative to its demo's, is failed for revi
 the row every claim is about. The click guard's two tied design choices (weaker clicks
 only, range relative to the demo) were settled after its HIRO `demos` row had been seen:
 that row is not a clean held-out test of them (`mapcli/reasons.py` module notes).
-The one check of `assess` it leaves out is the wrench-rate guard (a run logged more
-than 10 % off the training runs' rate is failed for review), which cannot fire here: every
-log of a corpus is at one rate (250 Hz sample and tuning logs, 200 Hz HIRO;
+The wrench-rate guard of `assess` (with `transient` features, a run logged more than
+10 % off the training runs' rate is failed for review) is applied too but cannot fire
+here: every log of a corpus is at one rate (250 Hz sample and tuning logs, 200 Hz HIRO;
 `python benchmarks/research_wrench_rate.py`). `paper`, `bhattacharyya`,
 `predictive`, `residual`, `transient` and `band` are the feature kinds, each forced, with the same
 classifier ([method.md](method.md)). Baselines (`mapcli/baselines.py`): `envelope` (a

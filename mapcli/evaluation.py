@@ -133,6 +133,8 @@ class FeaturizedDataset:
     residual_var: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))
     """(n_runs, N, n_axes) the demo's predictive variance there: the ``band`` kind's
     features depend on the training split, so these are kept, not features."""
+    rates: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """(n_runs,) each run's wrench rate, Hz, nan where not known: the rate guard."""
     demo_transients: np.ndarray = field(default_factory=lambda: np.ones((2, 0)))
     """(2, n_axes) the demo's own rises and drops: the click guard judges runs' relative
     to their demo's (:func:`mapcli.validation.station_rows`)."""
@@ -200,7 +202,7 @@ def featurize(dataset: Dataset, *, settings: IngestSettings = IngestSettings(),
     demo_sha = _file_sha(dataset.demo_path)
     rows: dict[str, list[np.ndarray]] = {kind: [] for kind in (*LABEL_FREE_KINDS, "wrench",
                                                                "duration", "peak", "band_r",
-                                                               "band_v")}
+                                                               "band_v", "rate")}
     cache_files = [None if cache is None else
                    cache / f"{_cache_key(_file_sha(log), demo_sha, settings)}.npz"
                    for log in dataset.logs]
@@ -222,6 +224,7 @@ def featurize(dataset: Dataset, *, settings: IngestSettings = IngestSettings(),
                 tmp = cache_file.with_suffix(".tmp.npz")
                 np.savez(tmp, allow_pickle=False, **entry)
                 tmp.replace(cache_file)
+        entry.setdefault("rate", np.array(math.nan))  # an entry written before rates
         for name, values in rows.items():
             values.append(entry[name])
         if progress is not None:
@@ -233,7 +236,8 @@ def featurize(dataset: Dataset, *, settings: IngestSettings = IngestSettings(),
                              peaks=np.vstack(rows["peak"])[:, columns], axes=demo.axes,
                              residuals=np.stack(rows["band_r"]),
                              residual_var=np.stack(rows["band_v"]),
-                             demo_transients=_demo_transients(demo_run, columns))
+                             demo_transients=_demo_transients(demo_run, columns),
+                             rates=np.array([float(r) for r in rows["rate"]]))
 
 
 def _demo_transients(demo_run: Run, columns: list[int]) -> np.ndarray:
@@ -272,7 +276,8 @@ def _features_of(demo: Demo, raw: Run, run: Run, jobs: int | None) -> dict[str, 
     """The cache entry of one run: every label-free feature kind (n_axes,) as
     :func:`mapcli.demos.run_features` computes them, the ``band`` kind's residual and
     predictive variance (N, n_axes) (:func:`mapcli.band.residuals`), the aligned wrench
-    (N, 6), the logged duration () and peak |wrench| (6,) of the unaligned run."""
+    (N, 6), the logged duration () and peak |wrench| (6,) of the unaligned run, and its
+    wrench rate () in Hz (nan: not known)."""
     check_sensor(demo, run)
     model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench,
                             demo.model.scaling, jobs=jobs, axes=demo.axes)
@@ -282,6 +287,8 @@ def _features_of(demo: Demo, raw: Run, run: Run, jobs: int | None) -> dict[str, 
     out["wrench"] = run.wrench
     out["duration"] = np.array(_duration(raw))
     out["peak"] = np.max(np.abs(raw.wrench), axis=0)
+    rate = run.meta.wrench_rate_hz
+    out["rate"] = np.array(math.nan if rate is None else float(rate))
     return out
 
 
@@ -348,12 +355,13 @@ def _majority_predict(train_x: np.ndarray, train_y: Sequence[str],
 def _inputs(data: FeaturizedDataset, method: str) -> np.ndarray:
     """What ``method`` is trained on and applied to, one row per run. (n, ...)
 
-    ``mapcli``: the features of every kind ``train`` chooses between, side by side
-    (n, width) (:func:`mapcli.validation.station_predict`). ``band``: the
+    ``mapcli``: the features of every kind ``train`` chooses between, side by side, then
+    what assess's guards read (the demo's clicks, the run's wrench rate)
+    (n, width) (:func:`mapcli.validation.station_rows`). ``band``: the
     runs' residuals and variances, (n, N, 2 n_axes) (:func:`mapcli.band.stack`), from
     which each split fits its own band (:func:`mapcli.band.band_predict`)."""
     if method == STATION:
-        return station_rows(data.features, data.demo_transients)
+        return station_rows(data.features, data.demo_transients, data.rates)
     if method == "band":
         return stack(data.residuals, data.residual_var)
     if method in LABEL_FREE_KINDS:

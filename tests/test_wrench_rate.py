@@ -336,3 +336,47 @@ def test_train_refuses_runs_logged_at_different_rates_and_names_them(tmp_path: P
     result = run_mapcli("train", str(labels), "-m", model, "-j", "1")
     assert result.returncode == 2
     assert "good_2.mcap (1000 Hz)" in result.stderr
+
+
+def test_the_evaluation_row_applies_the_rate_guard_as_assess_does(
+        station: dict[str, Path], tmp_path: Path) -> None:
+    """evaluate's mapcli row (train's defaults, then assess's guards) fails the run
+    logged at 4x the rate, as assess with a default-trained model does."""
+    from mapcli.evaluation import featurize, load_dataset
+    from mapcli.ingest import IngestSettings
+    from mapcli.labels import read_labels
+    from mapcli.station import fit_demo, load_assessor, train
+    from mapcli.validation import station_predict, station_rows
+
+    settings = IngestSettings(samples=40)
+    trained = featurize(load_dataset(station["root"]), settings=settings, jobs=1,
+                        cache=tmp_path / "cache")
+    assert np.allclose(trained.rates, TRAIN_HZ, rtol=1e-6)
+    held = tmp_path / "held"
+    held.mkdir()
+    shutil.copy(station["root"] / "demo.mcap", held / "demo.mcap")
+    logs = {"same.mcap": station["at_250"], "fast.mcap": station["at_1000"]}
+    for name, log in logs.items():
+        shutil.copy(log, held / name)
+    (held / "labels.csv").write_text("log,label\nsame.mcap,success\nfast.mcap,success\n")
+    tested = featurize(load_dataset(held), settings=settings, jobs=1, cache=tmp_path / "cache")
+    assert np.allclose(tested.rates, [TRAIN_HZ, 4 * TRAIN_HZ], rtol=1e-6)
+    p = station_predict(station_rows(trained.features, trained.demo_transients, trained.rates),
+                        trained.labels,
+                        station_rows(tested.features, tested.demo_transients, tested.rates))
+    model = tmp_path / "model"
+    fit_demo(model, station["root"] / "demo.mcap", settings=settings, jobs=1)
+    train(model, read_labels(station["root"] / "labels.csv"), jobs=1)   # the defaults
+    assessor = load_assessor(model)
+    verdicts = [assessor.assess(log, jobs=1) for log in logs.values()]
+    assert [("pass" if v >= 0.5 else "fail") for v in p] == [v.verdict for v in verdicts]
+    assert [v.verdict for v in verdicts] == ["pass", "fail"]
+    assert verdicts[1].guard == "rate"
+    # without the rates (unknown, as from an older mapcli) the click guard fails it
+    # instead: its rises per sample are a quarter of the good runs'
+    from mapcli.validation import weak_clicks
+
+    blind_train = station_rows(trained.features, trained.demo_transients)
+    blind_test = station_rows(tested.features, tested.demo_transients)
+    assert list(weak_clicks(blind_train, trained.labels, blind_test)) == [False, True]
+    assert station_predict(blind_train, trained.labels, blind_test)[1] < 0.5
