@@ -3,9 +3,10 @@
 Figure 3: ``mapcli assess -m MODEL LOG`` on one sample log, each time in a
 fresh process under ``/usr/bin/time -v``, interleaved with its floors
 ``python -c "import numpy"`` and ``python -c "<the imports assess truly
-needs>"`` (numpy, threadpoolctl, mcap's reader, mcap_ros2's decoder, joblib for the
-model files, typer for the command line), median wall and CPU (user + sys) over
-``--rounds``. Targets: issue 15's (median <= 0.6 s; one call over 60 logs >= 40 parts/s).
+needs>"`` (numpy, threadpoolctl, mcap's reader, mcap_ros2's decoder, typer for the
+command line; the model's joblib files are read without joblib), median wall and CPU
+(user + sys) over ``--rounds``. Targets: issue 15's (median <= 0.6 s; one call over 60
+logs >= 40 parts/s).
 
 Two settings of Python's bytecode cache, both reported:
 
@@ -56,13 +57,14 @@ from _common import (
 
 LATENCY_TARGET_S = 0.6
 BATCH_TARGET = 40.0
-NEEDED = "import numpy, threadpoolctl, joblib, mcap.reader, mcap_ros2.decoder, typer"
+NEEDED = "import numpy, threadpoolctl, mcap.reader, mcap_ros2.decoder, typer"
 # Not needed to assess: heavy third-party packages (scipy included: the assess path's
-# linear algebra is numpy's; pydantic, which typer 0.29 parses options through), and
+# linear algebra is numpy's; pydantic, which typer 0.29 parses options through; joblib,
+# whose model files mapcli.safe_joblib reads itself), and
 # mapcli's modules that only train, report, evaluate or simulate use (matplotlib and
 # scikit-learn live there).
 HEAVY = ("scipy", "sklearn", "matplotlib", "PIL", "pandas", "torch", "IPython", "pydantic",
-         "mapcli.pictures", "mapcli.evaluation", "mapcli.baselines", "mapcli.sim")
+         "joblib", "mapcli.pictures", "mapcli.evaluation", "mapcli.baselines", "mapcli.sim")
 
 
 def timed_run(argv: list[str], env: dict[str, str]) -> tuple[float, float, int, int]:

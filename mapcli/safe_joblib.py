@@ -12,7 +12,10 @@ names. The model's joblib files hold *model data* only:
 :func:`dump` refuses anything else (a programming error), and :func:`load`
 reads exactly what :func:`dump` writes: joblib's uncompressed format, whose
 arrays are ``NumpyArrayWrapper`` records followed by the raw array bytes. The
-loader is joblib's own ``NumpyUnpickler`` held to a grammar:
+loader is Python's own pickle machine (``pickle._Unpickler``) with joblib's array
+records read here (:class:`NumpyArrayWrapper`, :func:`_read_array`: the same bytes
+joblib's ``NumpyUnpickler`` reads, without importing joblib: its package import costs
+a fresh ``assess`` 0.1-0.15 s, docs/performance.md), held to a grammar:
 
 * a name may be looked up only if it is in :data:`ALLOWED_GLOBALS` (the four
   names a dump of model data refers to, see ``tests/test_model_safety.py``);
@@ -37,12 +40,17 @@ from __future__ import annotations
 import io
 import pickle
 from collections.abc import Callable
-from typing import Any, cast
+from typing import Any
 
-import joblib
 import numpy as np
-from joblib.numpy_pickle import NumpyArrayWrapper, NumpyUnpickler
 from numpy._core.multiarray import scalar as _SCALAR
+
+
+class NumpyArrayWrapper:
+    """What a joblib file's ``joblib.numpy_pickle.NumpyArrayWrapper`` record loads as
+    here: its state only (``subclass``, ``shape``, ``order``, ``dtype``, ``allow_mmap``,
+    ``numpy_array_alignment_bytes``); the array's bytes follow it in the file."""
+
 
 #: (module, name) -> object: every global a dump of model data refers to.
 ALLOWED_GLOBALS: dict[tuple[str, str], Any] = {
@@ -120,6 +128,8 @@ def dump(payload: Any) -> bytes:
     found = problem(payload)
     if found is not None:
         raise TypeError(f"not model data, refusing to write it: {found}")
+    import joblib  # the writer's only: loading needs none of it
+
     buffer = io.BytesIO()
     joblib.dump(payload, buffer)  # uncompressed: a file object gets no compression by name
     return buffer.getvalue()
@@ -144,11 +154,44 @@ def load(data: bytes) -> Any:
     return value
 
 
-class _ModelUnpickler(NumpyUnpickler):
-    dispatch = NumpyUnpickler.dispatch.copy()
+def _read_array(wrapper: NumpyArrayWrapper, handle: io.BytesIO) -> np.ndarray:
+    """The array a checked record describes, from the bytes after it: joblib's
+    ``NumpyArrayWrapper.read_array`` for a numeric dtype (alignment padding, then the
+    raw bytes in C or F order), in native byte order as joblib loads it. ``shape`` (any)"""
+    state = vars(wrapper)
+    if state.get("numpy_array_alignment_bytes") is not None:
+        padding = handle.read(1)
+        if len(padding) != 1:
+            raise ValueError("EOF: reading array data")
+        if padding[0]:
+            handle.read(padding[0])
+    dtype: np.dtype = state["dtype"]
+    shape: tuple[int, ...] = state["shape"]
+    count = 1
+    for n in shape:
+        count *= n
+    data = handle.read(count * dtype.itemsize)
+    if len(data) != count * dtype.itemsize:
+        raise ValueError("EOF: reading array data, expected "
+                         f"{count * dtype.itemsize} bytes got {len(data)}")
+    array = np.frombuffer(data, dtype=dtype, count=count).copy()
+    array = (array.reshape(shape[::-1]).transpose() if state["order"] == "F"
+             else array.reshape(shape))
+    if not dtype.isnative:
+        array = array.byteswap().view(dtype.newbyteorder("="))
+    return array
+
+
+# The pure-Python pickle machine: its dispatch table can be copied and extended.
+_PythonUnpickler: Any = pickle._Unpickler
+
+
+class _ModelUnpickler(_PythonUnpickler):
+    dispatch: dict[int, Any] = _PythonUnpickler.dispatch.copy()
 
     def __init__(self, handle: io.BytesIO, size: int) -> None:
-        super().__init__("", handle, ensure_native_byte_order=True)
+        super().__init__(handle)
+        self.file_handle = handle
         self._size = size
 
     def find_class(self, module: str, name: str) -> Any:
@@ -184,8 +227,7 @@ class _ModelUnpickler(NumpyUnpickler):
             raise NotModelData(f"it sets the state of {_describe(inst)}")
         pickle._Unpickler.load_build(self)  # type: ignore[attr-defined]
         self._check_wrapper(inst)
-        # The class's method, not an attribute the file could have set.
-        self.stack[-1] = cast(Any, NumpyArrayWrapper).read_array(inst, self, True)
+        self.stack[-1] = _read_array(inst, self.file_handle)
 
     def _check_wrapper(self, wrapper: NumpyArrayWrapper) -> None:
         shape = getattr(wrapper, "shape", None)
