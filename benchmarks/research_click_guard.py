@@ -40,7 +40,7 @@ VARIANTS = (("off", 0.0, "below", "relative"),
 @contextlib.contextmanager
 def guard(margin: float, sides: str) -> Iterator[None]:
     """The shipped guard with another margin, or off (margin 0), or both directions."""
-    shipped_weak, shipped_margin = validation.weak_clicks, reasons.CLICK_GUARD_MARGIN
+    shipped_weak, shipped_margin = validation._weak_clicks, reasons.CLICK_GUARD_MARGIN
 
     def both(good: reasons.TransientRange, transients: np.ndarray
              ) -> reasons.TransientReason | None:
@@ -50,12 +50,12 @@ def guard(margin: float, sides: str) -> Iterator[None]:
     try:
         reasons.CLICK_GUARD_MARGIN = margin
         if margin <= 0.0:
-            validation.weak_clicks = lambda _x, _y, test: np.zeros(len(test), dtype=bool)
+            validation._weak_clicks = lambda _x, _y, test: np.zeros(len(test), dtype=bool)
         elif sides == "both":
             reasons.weak_click = both
         yield
     finally:
-        validation.weak_clicks, reasons.CLICK_GUARD_MARGIN = shipped_weak, shipped_margin
+        validation._weak_clicks, reasons.CLICK_GUARD_MARGIN = shipped_weak, shipped_margin
         reasons.weak_click = _SHIPPED_WEAK_CLICK
 
 

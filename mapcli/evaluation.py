@@ -224,7 +224,6 @@ def featurize(dataset: Dataset, *, settings: IngestSettings = IngestSettings(),
                 tmp = cache_file.with_suffix(".tmp.npz")
                 np.savez(tmp, allow_pickle=False, **entry)
                 tmp.replace(cache_file)
-        entry.setdefault("rate", np.array(math.nan))  # an entry written before rates
         for name, values in rows.items():
             values.append(entry[name])
         if progress is not None:

@@ -78,6 +78,17 @@ span reasons (success band, defaults) beside:
     failures with no reason at all: 17 of 100 with spans alone, 9 with both
     successes with any reason: 11.8 % with spans alone, 14.5 % with both
 
+(speaker_screwing's 7 successes are too few for a range, so its runs get none; without
+that rule 3.6 % and 78 %, 5 failures without a reason. A margin of half the width:
+14.5 % vs 93 %; two widths: 0.9 % vs 40 %; a fixed factor 2 beyond the range instead:
+3.6 % vs 55 %. A range of 6 successes flags 18 % of held-out successes, of 8 6.5 %,
+of 9 5.1 %.)
+
+**Order.** Transient reasons first (the farthest outside first, by ``value / bound``),
+then the spans by severity: on the tuning logs a transient reason is the rarer on a
+good run (2.7 % of successes against 11.8 % for a span) for nearly as many failures
+(71 % against 83 %), so it is the more telling one.
+
 **Relative to the demo.** What ``train`` keeps is each success's rises and drops
 divided by those of the demo it was trained against (``relative``; a model trained
 before that kept them in newtons): another demo of the same task, pressed harder or
@@ -106,10 +117,12 @@ successes in states)::
     1.5, range in newtons 95.7 %   3        6           0.049   94.8 %  56.7 %
 
 Weaker only, and relative to the demo: on the tuning logs both are ties with the
-alternatives (at most two runs of 360, in demos); weaker because a sharper click than any good
-run's is not how a snap fails, relative because another demo moves its runs' clicks
+alternatives (at most two runs of 360, in demos); weaker because a sharper click
+than any good run's is not how a snap fails, relative because another demo moves its runs' clicks
 (the seed's eq. 6 normalises for the same reason). Both were settled after the HIRO
 demos row had been seen (docs/evaluation.md says so).
+
+Nothing here prints.
 """
 
 from __future__ import annotations
@@ -121,6 +134,7 @@ import numpy as np
 
 from mapcli.band import SuccessBand
 from mapcli.errors import FitError, ModelError
+from mapcli.features import TRANSIENT_FLOOR
 from mapcli.model.axes import AXES
 from mapcli.model.gp import WrenchModel
 from mapcli.model.kernel import embed_inputs
@@ -330,7 +344,7 @@ class TransientRange:
         (2, n_axes) on :attr:`axes`; a range already in newtons is returned as is."""
         if not self.relative:
             return self
-        scale = np.maximum(np.asarray(demo_transients, dtype=float), TRANSIENT_SCALE_FLOOR)
+        scale = np.maximum(np.asarray(demo_transients, dtype=float), TRANSIENT_FLOOR)
         return replace(self, lo=self.lo * scale, hi=self.hi * scale, relative=False)
 
     def to_dict(self) -> dict[str, Any]:
@@ -385,17 +399,13 @@ def transient_range(transients: np.ndarray, axes: tuple[str, ...], *,
                           int(values.shape[0]), relative)
 
 
-TRANSIENT_SCALE_FLOOR = 1e-9
-"""A demo's rise or drop is taken as at least this (N or N·m per sample) when runs' are
-divided by it (the ``ln`` floor of :data:`mapcli.features.TRANSIENT_FLOOR`)."""
-
 
 def relative_transients(run_transients: np.ndarray, demo_transients: np.ndarray
                         ) -> np.ndarray:
     """A run's rises and drops as ratios to its demo's, both (2, n_axes), each at least
-    :data:`TRANSIENT_SCALE_FLOOR`. (2, n_axes)"""
-    return (np.maximum(np.asarray(run_transients, dtype=float), TRANSIENT_SCALE_FLOOR)
-            / np.maximum(np.asarray(demo_transients, dtype=float), TRANSIENT_SCALE_FLOOR))
+    :data:`TRANSIENT_FLOOR`. (2, n_axes)"""
+    return (np.maximum(np.asarray(run_transients, dtype=float), TRANSIENT_FLOOR)
+            / np.maximum(np.asarray(demo_transients, dtype=float), TRANSIENT_FLOOR))
 
 
 def weak_click(good: TransientRange, transients: np.ndarray) -> TransientReason | None:

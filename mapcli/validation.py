@@ -74,7 +74,7 @@ def station_predict(train_x: np.ndarray, train_y: Sequence[str],
     off_rate = _off_rate(train.rates, test.rates)
     rate_guard = off_rate & (chosen.kind == "transient")
     # assess compares no clicks of a run logged at another rate (they are per sample)
-    click_guard = weak_clicks(train_x, train_y, test_x) & ~off_rate
+    click_guard = _weak_clicks(train.clicks, train_y, test.clicks) & ~off_rate
     passes = chosen.passes(x) & ~rate_guard & ~click_guard
     return np.where(passes | (p < ASSESS_THRESHOLD), p,
                     np.minimum(p, np.nextafter(ASSESS_THRESHOLD, 0.0)))
@@ -149,11 +149,16 @@ def weak_clicks(train_x: np.ndarray, train_y: Sequence[str], test_x: np.ndarray
     one's rises and drops relative to its demo's against the range of the training
     successes' relative ones, as ``train`` keeps it and ``assess`` applies it. Rows are
     :func:`station_rows`. (m,) bool"""
+    kinds = station_feature_kinds()
+    return _weak_clicks(split_station_rows(train_x, kinds).clicks, train_y,
+                        split_station_rows(test_x, kinds).clicks)
+
+
+def _weak_clicks(train_clicks: np.ndarray, train_y: Sequence[str], test_clicks: np.ndarray
+                 ) -> np.ndarray:
+    """:func:`weak_clicks` on :attr:`StationRows.clicks`. (m,) bool"""
     from mapcli.reasons import transient_range, weak_click
 
-    kinds = station_feature_kinds()
-    train_clicks = split_station_rows(train_x, kinds).clicks
-    test_clicks = split_station_rows(test_x, kinds).clicks
     good = train_clicks[np.asarray(train_y) == SUCCESS]
     if good.shape[1] == 0 or len(good) == 0:
         return np.zeros(len(test_clicks), dtype=bool)

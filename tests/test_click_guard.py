@@ -159,10 +159,10 @@ def test_the_mapcli_row_guards_what_assess_guards(station: dict[str, Path],
                         cache=tmp_path / "cache")
     held = tmp_path / "held"
     held.mkdir()
-    (held / "demo.mcap").write_bytes((station["root"] / "demo.mcap").read_bytes())
+    shutil.copy(station["root"] / "demo.mcap", held / "demo.mcap")
     logs = {"good": station["good"], "faint": station["faint"]}
     for name, log in logs.items():
-        (held / f"{name}.mcap").write_bytes(log.read_bytes())
+        shutil.copy(log, held / f"{name}.mcap")
     (held / "labels.csv").write_text("log,label\ngood.mcap,success\nfaint.mcap,failure\n")
     tested = featurize(load_dataset(held), settings=settings, jobs=1, cache=tmp_path / "cache")
     train_x = station_rows(trained.features, trained.demo_transients)
