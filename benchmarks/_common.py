@@ -23,6 +23,7 @@ import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 REPO = Path(__file__).resolve().parent.parent
 SAMPLE_LOGS = REPO / "sample_logs"
@@ -232,3 +233,30 @@ def ensure_model(model: Path | None) -> Path:
         subprocess.run([sys.executable, "-m", "mapcli", "-q", *argv], check=True, cwd=REPO,
                        capture_output=True)
     return target
+
+
+def research_corpus(argv: list[str], description: str) -> tuple[Path, list[Any]]:
+    """The research scripts' command line (a corpus ``root`` of TASK/datasetN folders with
+    labels.csv, and ``--cache``) and its datasets, featurized from ``evaluate``'s cache."""
+    import argparse
+
+    from mapcli.evaluation import featurize, load_dataset
+
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("root", type=Path, help="TASK/datasetN folders with labels.csv")
+    parser.add_argument("--cache", type=Path, required=True)
+    args = parser.parse_args(argv)
+    folders = sorted(p.parent for p in args.root.glob("*/*/labels.csv"))
+    data = [featurize(load_dataset(f), cache=args.cache) for f in folders]
+    print(f"{args.root}: {len(data)} datasets, pooled", flush=True)
+    return args.root, data
+
+
+def pooled_line(label: str, summary: Any) -> str:
+    """One line of a research table: an ``evaluate`` summary's pooled accuracy [Wilson
+    95 %], escapes, false rejects and Brier score."""
+    v = summary.pooled
+    return (f"{label} {summary.protocol:6s} {100 * v.accuracy:5.1f} % "
+            f"[{100 * v.accuracy_low:4.1f}, {100 * v.accuracy_high:4.1f}]  "
+            f"escapes {int(v.confusion[1, 0]):3d}/{v.n_failure:<3d} false rejects "
+            f"{int(v.confusion[0, 1]):3d}/{v.n_success:<3d} Brier {v.brier:.3f}")

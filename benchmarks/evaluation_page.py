@@ -140,9 +140,12 @@ Corpora:
 Methods (rows): **`mapcli`** is exactly what `fit-demo` + `train` + `assess` do with their
 shipped defaults, including the choice `train` makes by itself: `--features auto` keeps
 the `{default}` features unless 5-fold cross-validation on the training split favours
-another label-free kind by at least 3 runs (`mapcli/decision.py`); Gaussian Naive Bayes;
-pass line 0.5, the "unlike every training run" guard and the click guard (a click far
-weaker than every training success's, relative to its demo's, is failed for review;
+another label-free kind by at least 3 runs (`mapcli/decision.py`); Gaussian Naive Bayes
+with the station's variance prior (each class's variances pulled towards the pooled ones by
+8 pseudo-runs, `mapcli/classifier.py`; chosen on tuning seeds 1 and 2 before these tables
+were made with it); pass line 0.5, the "unlike every training run" guard and the click
+guard (a click far weaker than every training success's, relative to its demo's, is failed
+for review;
 `mapcli/validation.py` `station_feature_kinds` / `station_classifier` / `station_predict`):
 the row every claim is about. The click guard's two tied design choices (weaker clicks
 only, range relative to the demo) were settled after its HIRO `demos` row had been seen:
@@ -152,11 +155,14 @@ The wrench-rate guard of `assess` (with `transient` features, a run logged more 
 here: every log of a corpus is at one rate (250 Hz sample and tuning logs, 200 Hz HIRO;
 `python benchmarks/research_wrench_rate.py`). `paper`, `bhattacharyya`,
 `predictive`, `residual`, `transient` and `band` are the feature kinds, each forced, with the same
-classifier ([method.md](method.md)). Baselines (`mapcli/baselines.py`): `envelope` (a
+classifier ([method.md](method.md)), except that `paper`, the seed's method, keeps the seed's
+maximum-likelihood variances. Baselines (`mapcli/baselines.py`): `envelope` (a
 per-step min/max band of the successful training runs' wrench with a margin fitted on the
 training runs), `dtw_1nn` (DTW nearest neighbour on the wrench), `majority` (the training
 split's commoner label; p(success) = its success fraction) and `trivial` (run duration and
-peak |wrench| per axis with the same Naive Bayes: it exposes confounds). All methods see the
+peak |wrench| per axis with the seed's maximum-likelihood Naive Bayes: it exposes confounds;
+with the station's prior it scored lower on `states` and `loo` on both tuning seeds and
+1.6-2.5 points higher on `demos`, `benchmarks/research_classifier.py`). All methods see the
 same DTW-aligned runs and the same splits. The default feature kind was not chosen by these
 tables.
 

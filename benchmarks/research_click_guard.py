@@ -16,17 +16,16 @@ false rejects, Brier. The features come from ``evaluate``'s cache (the same key 
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import sys
 from collections.abc import Iterator
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
+from _common import pooled_line, research_corpus
 
 from mapcli import reasons, validation
-from mapcli.evaluation import STATION, evaluate, featurize, load_dataset, summarize
+from mapcli.evaluation import STATION, evaluate, summarize
 
 VARIANTS = (("off", 0.0, "below", "relative"),
             ("shipped", reasons.CLICK_GUARD_MARGIN, "below", "relative"),
@@ -63,26 +62,14 @@ _SHIPPED_WEAK_CLICK = reasons.weak_click
 
 
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("root", type=Path, help="TASK/datasetN folders with labels.csv")
-    parser.add_argument("--cache", type=Path, required=True)
-    args = parser.parse_args(argv)
-    folders = sorted(p.parent for p in args.root.glob("*/*/labels.csv"))
-    data = [featurize(load_dataset(f), cache=args.cache) for f in folders]
-    print(f"{args.root}: {len(data)} datasets, mapcli row (pooled)")
+    _, data = research_corpus(argv, __doc__.split("\n")[0])
     for name, margin, sides, scale in VARIANTS:
         rows = data if scale == "relative" else [
             replace(d, demo_transients=np.ones_like(d.demo_transients)) for d in data]
         with guard(margin, sides):
             summaries = summarize(evaluate(rows, methods=(STATION,)))
         for s in summaries:
-            v = s.pooled
-            escapes = int(v.confusion[1, 0])
-            rejects = int(v.confusion[0, 1])
-            print(f"{name:11s} {s.protocol:6s} {100 * v.accuracy:5.1f} % "
-                  f"[{100 * v.accuracy_low:4.1f}, {100 * v.accuracy_high:4.1f}]  "
-                  f"escapes {escapes:3d}/{v.n_failure:<3d} false rejects "
-                  f"{rejects:3d}/{v.n_success:<3d} Brier {v.brier:.3f}")
+            print(pooled_line(f"{name:11s}", s))
     return 0
 
 

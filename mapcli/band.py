@@ -214,11 +214,11 @@ def band_predict(train_x: np.ndarray, train_y: Sequence[str], test_x: np.ndarray
     Returns:
         ndarray of shape (m,).
     """
-    from mapcli.validation import nb_predict
+    from mapcli.validation import nb_predictor
 
     r_train, v_train = _unstack(train_x)
     r_test, v_test = _unstack(test_x)
     features = training_band_features(r_train, v_train, train_y)
     full = fit_band(r_train[[label == SUCCESS for label in train_y]])
     test = np.vstack([band_features(full, r, v) for r, v in zip(r_test, v_test, strict=True)])
-    return nb_predict(features, train_y, test)
+    return nb_predictor("band")(features, train_y, test)

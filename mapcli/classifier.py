@@ -5,11 +5,34 @@ Each feature ``m_k`` is normal given the class ``c_l`` (failure or success)::
     p(m_k | c_l) = N(m_k | mu_kl, sigma_kl^2)                      (eq. 7)
     p(c_l | m) ∝ p(c_l) prod_k p(m_k | c_l)                         (eq. 8)
 
-with maximum-likelihood means and variances. Fitting uses scikit-learn's
+with maximum-likelihood means and, by default, maximum-likelihood variances (the
+seed's estimate). Fitting uses scikit-learn's
 ``GaussianNB`` (imported only inside :func:`fit_naive_bayes`: it costs about a
 second to import, and assessing a part runs in a fresh process); prediction is
 plain numpy in log space, so extreme feature values neither overflow nor give
 0/0, and it matches ``GaussianNB.predict_proba``.
+
+**The station's variances** (``prior_runs``, :data:`VARIANCE_PRIOR_RUNS`). A station
+trains on a few dozen runs, and a 5-fold split of a 20-run dataset leaves about 8 per
+class; with the ``transient`` default's 3 features per axis each class's variance of
+each feature is then an estimate from 8 numbers, and a good run that lands where the
+successes' estimate happens to be narrow is failed by that accident. ``train`` therefore
+takes each variance as the conjugate (scaled-inverse-chi-squared) posterior estimate
+with ``nu = prior_runs`` pseudo-runs at the two classes' pooled within-class variance
+of that feature::
+
+    var_pool_k = sum_l n_l var_kl / sum_l n_l
+    var_kl    <- (n_l var_kl + nu var_pool_k) / (n_l + nu)
+
+Still eq. 7 with one normal per feature and class, still fitted on the labelled runs
+alone; with many runs per class it tends to the maximum-likelihood estimate. ``nu = 0``
+is the seed's estimate, kept for the ``paper`` kind (:func:`prior_runs_for`). Chosen on
+the two tuning seeds (``benchmarks/research_classifier.py``; docs/method.md has the
+table): over ``nu`` = 1 ... 32 and tied variances, states and leave-one-out accuracy
+rose by 1-4 points from ``nu = 0`` and sat on a plateau from ``nu`` = 8 (seed 1 states
+95.7 -> 96.2 %, seed 2 91.4 -> 95.2 %), the Brier score fell (0.049 -> 0.047, 0.083 ->
+0.047), escapes were within one run; larger ``nu`` raised the escapes when the runs
+come from another demo (``demos``: 10 -> 19 of 180 on seed 1 from ``nu`` 8 to 32).
 """
 
 from __future__ import annotations
@@ -26,6 +49,19 @@ from mapcli.errors import FitError, LabelsError, ModelError
 CLASSES: tuple[str, ...] = ("failure", "success")
 """Class labels, in the (sorted) order of the classifier's columns."""
 
+VARIANCE_PRIOR_RUNS = 8.0
+"""Pseudo-runs of the station's variance prior (module notes)."""
+
+SEED_EXACT_KINDS: tuple[str, ...] = ("paper",)
+"""Feature kinds classified with the seed's maximum-likelihood variances (no prior)."""
+
+
+def prior_runs_for(kind: str) -> float:
+    """The variance prior ``train`` uses for feature ``kind``: none for the seed's own
+    ``paper`` kind (kept exact for reproducing the seed), :data:`VARIANCE_PRIOR_RUNS`
+    for the others."""
+    return 0.0 if kind in SEED_EXACT_KINDS else VARIANCE_PRIOR_RUNS
+
 
 @dataclass(frozen=True, eq=False)
 class NaiveBayes:
@@ -36,8 +72,10 @@ class NaiveBayes:
         class_prior: ndarray of shape (2,), ``p(c_l)``.
         theta: ndarray of shape (2, n_features), the means ``mu_kl``.
         var: ndarray of shape (2, n_features), the variances ``sigma_kl^2``,
-            already including the smoothing ``var_smoothing * max_k var(m_k)``.
+            already including the smoothing ``var_smoothing * max_k var(m_k)`` and
+            the prior of ``prior_runs`` pseudo-runs (module notes).
         var_smoothing: the smoothing fraction used when fitting.
+        prior_runs: the variance prior's pseudo-runs; 0: maximum likelihood.
     """
 
     classes: tuple[str, ...]
@@ -45,6 +83,7 @@ class NaiveBayes:
     theta: np.ndarray
     var: np.ndarray
     var_smoothing: float
+    prior_runs: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("class_prior", "theta", "var"):
@@ -123,11 +162,12 @@ class NaiveBayes:
             "theta": [[float(v) for v in row] for row in self.theta],
             "var": [[float(v) for v in row] for row in self.var],
             "var_smoothing": float(self.var_smoothing),
+            "prior_runs": float(self.prior_runs),
         }
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> NaiveBayes:
-        """Inverse of :meth:`to_dict`.
+        """Inverse of :meth:`to_dict` (no ``prior_runs``, as an older mapcli wrote: 0).
 
         Raises:
             ModelError: missing keys, wrong shapes or non-finite values.
@@ -137,7 +177,8 @@ class NaiveBayes:
                         class_prior=np.asarray(data["class_prior"], dtype=float),
                         theta=np.asarray(data["theta"], dtype=float),
                         var=np.asarray(data["var"], dtype=float),
-                        var_smoothing=float(data["var_smoothing"]))
+                        var_smoothing=float(data["var_smoothing"]),
+                        prior_runs=float(data.get("prior_runs", 0.0)))
         except (KeyError, TypeError, ValueError) as error:
             raise ModelError(f"the classifier parameters are damaged ({error!r}); "
                              "retrain the model") from None
@@ -147,7 +188,8 @@ class NaiveBayes:
                 or model.var.shape != model.theta.shape
                 or not all(np.all(np.isfinite(a)) for a in (model.class_prior, model.theta,
                                                            model.var))
-                or np.any(model.var <= 0.0) or np.any(model.class_prior <= 0.0)):
+                or np.any(model.var <= 0.0) or np.any(model.class_prior <= 0.0)
+                or not math.isfinite(model.prior_runs) or model.prior_runs < 0.0):
             raise ModelError("the classifier parameters are damaged (wrong classes, shapes "
                              "or values); retrain the model")
         return model
@@ -163,14 +205,17 @@ class NaiveBayes:
 
 
 def fit_naive_bayes(X: np.ndarray, labels: Sequence[str], *,
-                    var_smoothing: float = 1e-9) -> NaiveBayes:
-    """Fit eq. 7 by maximum likelihood (scikit-learn's ``GaussianNB``).
+                    var_smoothing: float = 1e-9, prior_runs: float = 0.0) -> NaiveBayes:
+    """Fit eq. 7: the means by maximum likelihood (scikit-learn's ``GaussianNB``), the
+    variances too, or with ``prior_runs`` > 0 towards the pooled ones (module notes).
 
     Args:
         X: ndarray of shape (n_runs, n_features), one feature vector per run.
         labels: ``"failure"`` or ``"success"`` for each run.
         var_smoothing: fraction of the largest feature variance added to every
             variance, as in ``GaussianNB``.
+        prior_runs: pseudo-runs of the variance prior, ``nu`` >= 0 (module notes); the
+            station's is :func:`prior_runs_for` its kind.
 
     Returns:
         The fitted :class:`NaiveBayes`.
@@ -202,6 +247,21 @@ def fit_naive_bayes(X: np.ndarray, labels: Sequence[str], *,
 
     gnb = GaussianNB(var_smoothing=var_smoothing).fit(X, np.asarray(labels))
     order = [list(gnb.classes_).index(c) for c in CLASSES]
+    var = shrink_variances(gnb.var_[order], gnb.class_count_[order], prior_runs)
     return NaiveBayes(classes=CLASSES, class_prior=gnb.class_prior_[order],
-                      theta=gnb.theta_[order], var=gnb.var_[order],
-                      var_smoothing=float(var_smoothing))
+                      theta=gnb.theta_[order], var=var,
+                      var_smoothing=float(var_smoothing), prior_runs=float(prior_runs))
+
+
+def shrink_variances(var: np.ndarray, counts: np.ndarray, prior_runs: float) -> np.ndarray:
+    """Each class's variances (n_classes, n_features) shrunk towards the classes' pooled
+    within-class variance by ``prior_runs`` pseudo-runs, given the training runs per
+    class ``counts`` (n_classes,) (module notes); 0: ``var`` unchanged."""
+    var = np.asarray(var, dtype=float)
+    if prior_runs == 0.0:
+        return var
+    if not math.isfinite(prior_runs) or prior_runs < 0.0:
+        raise FitError(f"the variance prior must be 0 or more pseudo-runs, not {prior_runs}")
+    n = np.asarray(counts, dtype=float)[:, None]
+    pooled = (n * var).sum(axis=0) / n.sum()
+    return (n * var + prior_runs * pooled[None]) / (n + prior_runs)

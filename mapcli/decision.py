@@ -35,7 +35,7 @@ import numpy as np
 
 from mapcli.labels import SUCCESS
 from mapcli.metrics import wilson_interval
-from mapcli.validation import cross_validate, nb_predict
+from mapcli.validation import cross_validate, nb_predictor
 
 if TYPE_CHECKING:
     from mapcli.reasons import TransientReason
@@ -167,19 +167,21 @@ def fit_station_classifier(features: Mapping[str, np.ndarray], labels: Sequence[
             depend on the training split (``band``: each split refits its band); other
             kinds are cross-validated on their features with Naive Bayes.
     """
-    from mapcli.classifier import fit_naive_bayes
+    from mapcli.classifier import fit_naive_bayes, prior_runs_for
 
     labels = list(labels)
     kinds = list(features)
-    how = {k: (held_out_by or {}).get(k, (np.asarray(features[k]), nb_predict)) for k in kinds}
+    how = {k: (held_out_by or {}).get(k, (np.asarray(features[k]), nb_predictor(k)))
+           for k in kinds}
     selected = {k: cross_validate(how[k][0], labels, SELECTION_FOLDS, how[k][1],
                                   stratified=True) for k in kinds}
     choice = choose_kind(selected, labels, preferred=kinds[0], margin=AUTO_MARGIN,
                          folds=SELECTION_FOLDS)
     loo = cross_validate(how[choice.kind][0], labels, None, how[choice.kind][1])
     threshold = 0.5 if max_escape is None else escape_threshold(loo, labels, max_escape)
-    return StationClassifier(choice.kind, fit_naive_bayes(np.asarray(features[choice.kind]),
-                                                          labels),
+    naive_bayes = fit_naive_bayes(np.asarray(features[choice.kind]), labels,
+                                  prior_runs=prior_runs_for(choice.kind))
+    return StationClassifier(choice.kind, naive_bayes,
                              threshold, max_escape, choice, loo,
                              dict(Counter(labels)))
 
@@ -210,7 +212,7 @@ UNLIKE_TAIL = math.erfc(UNLIKE_Z / math.sqrt(2.0))
 
 @functools.lru_cache(maxsize=64)
 def unlike_limit(n: int) -> float:
-    """How many of a class's (maximum-likelihood) standard deviations a feature must lie
+    """How many of a class's standard deviations (the classifier's) a feature must lie
     from the class mean to be beyond it, for a class of ``n`` training runs: the Student-t
     prediction bound ``t_(n-1) * sqrt((1 + 1/n) n / (n - 1))`` at :data:`UNLIKE_TAIL`
     (about 6.7 at n = 100, 26 at 10, 3.2e4 at 3); infinite below 2 runs."""

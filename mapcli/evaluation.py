@@ -63,6 +63,7 @@ from mapcli.validation import (
     ASSESS_THRESHOLD,
     Predict,
     nb_predict,
+    nb_predictor,
     station_predict,
     station_rows,
 )
@@ -382,7 +383,12 @@ def _predictor(method: str) -> Predict:
         return station_predict
     if method == "band":
         return band_predict  # the band refitted on each split's training successes
-    return nb_predict  # the label-free feature kinds and trivial: Naive Bayes
+    if method == "trivial":
+        # the seed's maximum-likelihood Naive Bayes, not the station's variance prior:
+        # on the tuning seeds the prior lowered trivial's states and loo accuracy
+        # (benchmarks/research_classifier.py), and a baseline is kept at its strongest
+        return nb_predict
+    return nb_predictor(method)  # a label-free feature kind, as train fits it
 
 
 def held_out(data: FeaturizedDataset, method: str, protocol: str,

@@ -172,6 +172,7 @@ class ClassifierEntry:
     feature_choice: Mapping[str, Any] | None = None  # decision.KindChoice.to_dict()
     pose_tf: str | None = None  # train --pose-tf: the TF chain the runs' pose came from
     wrench_rate_hz: float | None = None  # the training runs' median wrench rate (for `info`)
+    variance_prior_runs: float | None = None  # classifier.prior_runs_for(kind); None: older
 
     def to_dict(self) -> dict[str, Any]:
         data = self._to_dict()
@@ -179,6 +180,8 @@ class ClassifierEntry:
             data["pose_tf"] = self.pose_tf
         if self.wrench_rate_hz is not None:
             data["wrench_rate_hz"] = self.wrench_rate_hz
+        if self.variance_prior_runs is not None:
+            data["variance_prior_runs"] = self.variance_prior_runs
         return data
 
     def _to_dict(self) -> dict[str, Any]:
@@ -209,7 +212,9 @@ class ClassifierEntry:
                        data.get("feature_choice"), dict) else None),
                    pose_tf=None if data.get("pose_tf") is None else str(data["pose_tf"]),
                    wrench_rate_hz=(None if data.get("wrench_rate_hz") is None
-                                   else float(data["wrench_rate_hz"])))
+                                   else float(data["wrench_rate_hz"])),
+                   variance_prior_runs=(None if data.get("variance_prior_runs") is None
+                                        else float(data["variance_prior_runs"])))
 
 
 @dataclass(frozen=True)

@@ -102,7 +102,7 @@ from mapcli.runs import Run, load_run, run_to_bytes
 from mapcli.validation import (
     Predict,
     confusion,
-    nb_predict,
+    nb_predictor,
     station_classifier,
     station_feature_kinds,
 )
@@ -256,7 +256,7 @@ def kind_features(kind: str, inputs: Sequence[np.ndarray], labels: Sequence[str]
                          hint="train on runs of one demo, or choose other --features")
     x = np.stack(inputs)
     if kind != "band":
-        return KindFeatures(kind, x, x, nb_predict)
+        return KindFeatures(kind, x, x, nb_predictor(kind))
     half = x.shape[-1] // 2
     r, v = x[..., :half], x[..., half:]
     band = fit_band(r[[label == SUCCESS for label in labels]])
@@ -393,7 +393,8 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                                        == (np.array(labels) == SUCCESS))),
             trained=now, threshold=chosen.threshold, max_escape=max_escape,
             feature_choice=chosen.choice.to_dict(), pose_tf=pose_tf,
-            wrench_rate_hz=None if trained_rate is None else trained_rate.median_hz)
+            wrench_rate_hz=None if trained_rate is None else trained_rate.median_hz,
+            variance_prior_runs=chosen.naive_bayes.prior_runs)
         manifest = replace(snapshot.manifest, updated=now, classifier=classifier)
         write_model(directory, manifest, files)
     actual = np.array(labels) == SUCCESS

@@ -200,6 +200,12 @@ def model_info(console: Any, snapshot: Any, this_version: str = "") -> None:
     console.print(f"  training {c.n_success + c.n_failure} runs: {c.n_success} "
                   f"successes + {c.n_failure} failures")
     console.print(f"  accuracy {c.loo_accuracy:.1%} leave-one-out")
+    if c.variance_prior_runs is not None:
+        console.print("  variances " + ("maximum likelihood (the seed's)"
+                                        if c.variance_prior_runs == 0.0 else
+                                        f"with a prior of {c.variance_prior_runs:g} "
+                                        "pseudo-runs at the classes' pooled variance"),
+                      markup=False)
     if c.pose_tf:
         console.print(f"  pose     from TF {c.pose_tf} (train --pose-tf; assess reads logs so)")
     if c.wrench_rate_hz is not None:

@@ -10,6 +10,7 @@ so a change to what ``train`` chooses changes that row with it.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -188,15 +189,25 @@ Predict = Callable[[np.ndarray, Sequence[str], np.ndarray], np.ndarray]
 """``predict(train_x, train_y, test_x)``: p(success) (or pass 1/0) of each test row. (m,)"""
 
 
-def nb_predict(train_x: np.ndarray, train_y: Sequence[str], test_x: np.ndarray) -> np.ndarray:
+def nb_predict(train_x: np.ndarray, train_y: Sequence[str], test_x: np.ndarray, *,
+               prior_runs: float = 0.0) -> np.ndarray:
     """p(success) of each row of ``test_x`` from Gaussian Naive Bayes (seed eqs. 7-8)
-    fitted on the training rows; a single training class (NB cannot be fitted) predicts
-    that class. (m,)"""
+    fitted on the training rows, with a variance prior of ``prior_runs`` pseudo-runs
+    (0: the seed's maximum likelihood; :mod:`mapcli.classifier`); a single training
+    class (NB cannot be fitted) predicts that class. (m,)"""
     if len(set(train_y)) < 2:
         return np.full(len(test_x), 1.0 if train_y[0] == SUCCESS else 0.0)
     from mapcli.classifier import fit_naive_bayes
 
-    return fit_naive_bayes(train_x, list(train_y)).p_success(test_x)
+    return fit_naive_bayes(train_x, list(train_y), prior_runs=prior_runs).p_success(test_x)
+
+
+def nb_predictor(kind: str) -> Predict:
+    """:func:`nb_predict` as ``train`` fits feature ``kind``: with its variance prior
+    (:func:`mapcli.classifier.prior_runs_for`)."""
+    from mapcli.classifier import prior_runs_for
+
+    return functools.partial(nb_predict, prior_runs=prior_runs_for(kind))
 
 
 def folds(n: int, count: int | None) -> list[np.ndarray]:

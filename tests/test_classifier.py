@@ -124,3 +124,65 @@ def test_axis_log_likelihood_is_the_per_feature_normal_density() -> None:
     np.testing.assert_allclose(per_axis, expected, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(np.log(nb.class_prior) + per_axis.sum(axis=2),
                                nb.joint_log_likelihood(X[:5]), rtol=1e-12)
+
+
+# --- the station's variance prior ----------------------------------------------------------
+
+
+def test_the_prior_shrinks_each_class_towards_the_pooled_variance() -> None:
+    X, labels = training_set(5)
+    plain = fit_naive_bayes(X, labels)
+    shrunk = fit_naive_bayes(X, labels, prior_runs=8.0)
+    counts = np.array([labels.count(c) for c in CLASSES], dtype=float)[:, None]
+    pooled = (counts * plain.var).sum(axis=0) / counts.sum()
+    np.testing.assert_allclose(shrunk.var, (counts * plain.var + 8.0 * pooled) / (counts + 8.0),
+                               rtol=1e-12)
+    np.testing.assert_array_equal(shrunk.theta, plain.theta)       # the means stay ML
+    np.testing.assert_array_equal(shrunk.class_prior, plain.class_prior)
+    # each class's variance moves towards the pooled one, never past it
+    assert np.all(np.abs(shrunk.var - pooled) <= np.abs(plain.var - pooled) + 1e-15)
+    tied = fit_naive_bayes(X, labels, prior_runs=1e12)
+    np.testing.assert_allclose(tied.var[0], tied.var[1], rtol=1e-9)
+    assert plain.prior_runs == 0.0 and shrunk.prior_runs == 8.0
+
+
+def test_a_good_run_is_not_failed_by_an_accidentally_narrow_success_variance() -> None:
+    # 6 + 6 runs: axis 0 tells the classes apart; on axis 1 (sensor noise, the same
+    # for both classes) the successes happen to sit within +-0.05 of 0 and the
+    # failures spread over +-1. A new good run at 0.4 on axis 1 is ordinary noise.
+    labels = ["success"] * 6 + ["failure"] * 6
+    telling = np.r_[np.linspace(-0.5, 0.5, 6), 1.5 + np.linspace(-0.5, 0.5, 6)]
+    noise = np.r_[np.linspace(-0.05, 0.05, 6), np.linspace(-1.0, 1.0, 6)]
+    X = np.c_[telling, noise]
+    good = np.array([[0.0, 0.4]])
+    assert fit_naive_bayes(X, labels).p_success(good)[0] < 0.5          # the seed's ML
+    assert fit_naive_bayes(X, labels, prior_runs=8.0).p_success(good)[0] > 0.9
+
+
+def test_the_prior_round_trips_and_an_older_dict_has_none() -> None:
+    X, labels = training_set(6)
+    model = fit_naive_bayes(X, labels, prior_runs=8.0)
+    again = NaiveBayes.from_dict(json.loads(json.dumps(model.to_dict())))
+    assert again.prior_runs == 8.0
+    np.testing.assert_array_equal(again.var, model.var)
+    older = model.to_dict()
+    del older["prior_runs"]                                            # an older mapcli
+    assert NaiveBayes.from_dict(older).prior_runs == 0.0
+    older["prior_runs"] = -1.0
+    with pytest.raises(ModelError, match="retrain the model"):
+        NaiveBayes.from_dict(older)
+    with pytest.raises(FitError, match="0 or more pseudo-runs"):
+        fit_naive_bayes(X, labels, prior_runs=float("nan"))
+
+
+def test_train_uses_the_prior_except_for_the_seeds_own_kind() -> None:
+    from mapcli.classifier import VARIANCE_PRIOR_RUNS, prior_runs_for
+    from mapcli.decision import fit_station_classifier
+
+    X, labels = training_set(7, n=24)
+    assert prior_runs_for("paper") == 0.0 and VARIANCE_PRIOR_RUNS > 0.0
+    for kind in ("paper", "transient", "residual", "band"):
+        chosen = fit_station_classifier({kind: X}, labels)
+        assert chosen.naive_bayes.prior_runs == prior_runs_for(kind)
+        expected = fit_naive_bayes(X, labels, prior_runs=prior_runs_for(kind))
+        np.testing.assert_array_equal(chosen.naive_bayes.var, expected.var)

@@ -173,6 +173,26 @@ def test_train_reports_its_choice_and_info_shows_it(toy_model, trained, tmp_path
     assert "features paper" in forced.stdout
     assert "(paper " in forced.stdout   # the only candidate
     assert _assess(model, root / "rep_02.mcap")["feature_kind"] == "paper"
+    shown = run_mapcli("info", model)
+    assert "variances maximum likelihood (the seed's)" in shown.stdout   # paper: the seed's
+
+
+def test_train_records_its_variance_prior_and_info_shows_it(trained):
+    from helpers.cli import run_mapcli
+
+    from mapcli.classifier import VARIANCE_PRIOR_RUNS, NaiveBayes
+    from mapcli.model_store import ClassifierEntry, read_model
+    from mapcli.safe_joblib import load
+
+    model, _ = trained
+    entry = read_model(model).manifest.classifier
+    assert entry is not None and entry.variance_prior_runs == VARIANCE_PRIOR_RUNS
+    older = {k: v for k, v in entry.to_dict().items() if k != "variance_prior_runs"}
+    assert ClassifierEntry.from_dict(older).variance_prior_runs is None
+    stored = load((model / entry.file).read_bytes())
+    assert NaiveBayes.from_dict(stored["naive_bayes"]).prior_runs == VARIANCE_PRIOR_RUNS
+    shown = run_mapcli("info", model)
+    assert f"with a prior of {VARIANCE_PRIOR_RUNS:g} pseudo-runs" in shown.stdout
 
 
 def test_a_run_outside_both_classes_is_flagged_on_its_farthest_axis() -> None:

@@ -40,9 +40,9 @@ FITTED_HASHES = frozenset({"files", "trained_against"})
 
 TRAINING_SET = "sample_logs/screwing/dataset1"
 # Pinned verdicts: screwing logs (the shipped model's task) that are NOT in its training
-# set, with both labels and both verdicts (including the misses: rep_04 and dataset3's
-# rep_08 are failures it passes, dataset2's rep_06 a success it fails), none within 0.05
-# of the threshold, where another machine's last bits could not flip them.
+# set, with both labels and both verdicts (dataset3's rep_10, a success, was failed with
+# the seed's variances and is passed with the station's prior), none within 0.05 of the
+# threshold, where another machine's last bits could not flip them.
 GOLDEN_LOGS = [
     *(f"sample_logs/screwing/dataset2/rep_{i:02d}.mcap" for i in (1, 2, 4, 6, 14, 19, 20)),
     *(f"sample_logs/screwing/dataset3/rep_{i:02d}.mcap" for i in (1, 3, 8, 10, 14)),
@@ -65,13 +65,13 @@ FLOOR_METHODS = ("mapcli", *FEATURE_KINDS, "envelope", "majority", "trivial")
 # test checks it is exactly the rows whose pinned floor is below that reference.
 # Measured (accuracy / reference): the seed feature on screwing dataset3 (demos 0.425,
 # states and loo 0.5 / 0.5) and square snap-fit dataset1 (states 0.35, loo 0.45 / 0.5); the
-# envelope trained on screwing dataset2, assessed on datasets 1 and 3 (0.5 / 0.5); the
-# `mapcli` row (train's choice, `residual` here) and `residual` trained on screwing
-# dataset2 and assessed on datasets 1 and 3 (0.45 / 0.5), `band` trained on screwing
-# dataset2 or 3 (0.5 / 0.5: a band does not transfer across demos); and every NB method
-# on the tweeter snap-fit, 13 of whose 15 runs are successes: `mapcli` 0.8 (states and
-# loo), bhattacharyya 0.867 (ties "always pass"), residual and predictive 0.8, band 0.867
-# / 0.8, trivial 0.733, paper 0.333. There `mapcli` detects at most one failure of two.
+# envelope trained on screwing dataset2, assessed on datasets 1 and 3 (0.5 / 0.5); `band`
+# trained on screwing dataset2 or 3 (0.5 / 0.5: a band does not transfer across demos);
+# and the forced NB kinds on the tweeter snap-fit, 13 of whose 15 runs are successes:
+# transient, bhattacharyya and band 0.867 (ties "always pass"), residual 0.8 / 0.867,
+# trivial 0.733, paper 0.333. With the station's variance prior (mapcli.classifier) the
+# `mapcli` row there scores 1.0 (states and loo) and 0.775 trained on screwing dataset2
+# (it was 0.8 and 0.45 with the seed's variances), so those rows are pinned now.
 KNOWN_BELOW_MAJORITY = frozenset({
     "screwing/dataset2/demos/envelope",
     "screwing/dataset3/demos/paper",
@@ -80,11 +80,7 @@ KNOWN_BELOW_MAJORITY = frozenset({
     "square_snap_fit/dataset1/loo/paper",
     "square_snap_fit/dataset1/states/paper",
     *(f"tweeter_snap_fit/dataset1/{protocol}/{method}" for protocol in ("states", "loo")
-      for method in ("mapcli", "transient", "bhattacharyya", "predictive", "paper",
-                     "trivial", "residual", "band")),
-    "screwing/dataset2/demos/mapcli",
-    "screwing/dataset2/demos/transient",
-    "screwing/dataset2/demos/residual",
+      for method in ("transient", "bhattacharyya", "paper", "trivial", "residual", "band")),
     "screwing/dataset2/demos/band",
     "screwing/dataset3/demos/band",
 })
