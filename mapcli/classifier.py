@@ -6,11 +6,10 @@ Each feature ``m_k`` is normal given the class ``c_l`` (failure or success)::
     p(c_l | m) ∝ p(c_l) prod_k p(m_k | c_l)                         (eq. 8)
 
 with maximum-likelihood means and, by default, maximum-likelihood variances (the
-seed's estimate). Fitting uses scikit-learn's
-``GaussianNB`` (imported only inside :func:`fit_naive_bayes`: it costs about a
-second to import, and assessing a part runs in a fresh process); prediction is
-plain numpy in log space, so extreme feature values neither overflow nor give
-0/0, and it matches ``GaussianNB.predict_proba``.
+seed's estimate). Fitting uses scikit-learn's ``GaussianNB`` (imported only inside
+:func:`fit_naive_bayes`: it costs about a second to import, and assessing a part runs in
+a fresh process); prediction is plain numpy in log space, so extreme feature values
+neither overflow nor give 0/0, and it matches ``GaussianNB.predict_proba``.
 
 **The station's variances** (``prior_runs``, :data:`VARIANCE_PRIOR_RUNS`). A station
 trains on a few dozen runs, and a 5-fold split of a 20-run dataset leaves about 8 per
@@ -31,8 +30,10 @@ the two tuning seeds (``benchmarks/research_classifier.py``; docs/method.md has 
 table): over ``nu`` = 1 ... 32 and tied variances, states and leave-one-out accuracy
 rose by 1-4 points from ``nu = 0`` and sat on a plateau from ``nu`` = 8 (seed 1 states
 95.7 -> 96.2 %, seed 2 91.4 -> 95.2 %), the Brier score fell (0.049 -> 0.047, 0.083 ->
-0.047), escapes were within one run; larger ``nu`` raised the escapes when the runs
-come from another demo (``demos``: 10 -> 19 of 180 on seed 1 from ``nu`` 8 to 32).
+0.047), escapes rose by one run of 100 on each; larger ``nu`` raised the escapes when
+the runs come from another demo (``demos``: 10 -> 19 of 180 on seed 1 from ``nu`` 8 to
+32). The price is escapes: on the reported sample logs, measured after the choice, states
+escapes rose 0 -> 6 of 100 while false rejects fell 12 -> 7 of 110 (docs/method.md).
 """
 
 from __future__ import annotations
