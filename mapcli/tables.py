@@ -200,12 +200,7 @@ def model_info(console: Any, snapshot: Any, this_version: str = "") -> None:
     console.print(f"  training {c.n_success + c.n_failure} runs: {c.n_success} "
                   f"successes + {c.n_failure} failures")
     console.print(f"  accuracy {c.loo_accuracy:.1%} leave-one-out")
-    if c.variance_prior_runs is not None:
-        console.print("  variances " + ("maximum likelihood (the seed's)"
-                                        if c.variance_prior_runs == 0.0 else
-                                        f"with a prior of {c.variance_prior_runs:g} "
-                                        "pseudo-runs at the classes' pooled variance"),
-                      markup=False)
+    console.print(f"  variances {_variances_text(c.variance_prior_runs)}", markup=False)
     if c.pose_tf:
         console.print(f"  pose     from TF {c.pose_tf} (train --pose-tf; assess reads logs so)")
     if c.wrench_rate_hz is not None:
@@ -216,6 +211,16 @@ def model_info(console: Any, snapshot: Any, this_version: str = "") -> None:
                       "the transient features)", markup=False)
     console.print(f"  trained  {c.trained} against "
                   f"{', '.join(sorted(trained_against)) or '-'}")
+
+
+def _variances_text(prior_runs: float | None) -> str:
+    """How the classifier's Naive Bayes variances were estimated (mapcli.classifier)."""
+    if prior_runs is None:
+        return ("maximum likelihood (the seed's; trained by an older mapcli: `mapcli "
+                "train` again to use the variance prior)")
+    if prior_runs == 0.0:
+        return "maximum likelihood (the seed's)"
+    return f"with a prior of {prior_runs:g} pseudo-runs at the classes' pooled variance"
 
 
 # --- evaluate -------------------------------------------------------------------

@@ -195,6 +195,23 @@ def test_train_records_its_variance_prior_and_info_shows_it(trained):
     assert f"with a prior of {VARIANCE_PRIOR_RUNS:g} pseudo-runs" in shown.stdout
 
 
+
+def test_info_says_a_classifier_of_an_older_mapcli_has_the_seeds_variances(trained, tmp_path):
+    import json
+    import shutil
+
+    from helpers.cli import run_mapcli
+
+    model = tmp_path / "model"
+    shutil.copytree(trained[0], model)
+    manifest = json.loads((model / "manifest.json").read_text())
+    del manifest["classifier"]["variance_prior_runs"]          # as an older mapcli wrote it
+    (model / "manifest.json").write_text(json.dumps(manifest))
+    shown = run_mapcli("info", model)
+    assert shown.returncode == 0, shown.stderr
+    assert "variances maximum likelihood (the seed's; trained by an older mapcli" in shown.stdout
+
+
 def test_a_run_outside_both_classes_is_flagged_on_its_farthest_axis() -> None:
     from mapcli.classifier import fit_naive_bayes
     from mapcli.decision import unlike_limit, unlike_text, unlike_training
