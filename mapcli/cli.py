@@ -350,7 +350,8 @@ def train(
     and records the choice and its held-out accuracy in the model (`mapcli info`).
 
     With --report DIR, also writes DIR/train.png: the training features per axis by
-    class, every run's leave-one-out p(success) and the leave-one-out confusion matrix.
+    class, every run's leave-one-out p(success), the leave-one-out confusion matrix and
+    the reliability of the leave-one-out p(success).
 
     \b
     Example: mapcli train sample_logs/screwing/dataset1/labels.csv -m station-model

@@ -132,6 +132,52 @@ def verdict_stats(labels: Sequence[str], p_success: np.ndarray, *, threshold: fl
         brier=brier, confusion=np.array([[tp, fn], [fp, tn]]))
 
 
+RELIABILITY_BINS = 5
+"""Equal-width bins of p(success) in a reliability table: with 20-40 training runs more
+bins would hold one or two runs each."""
+
+
+@dataclass(frozen=True)
+class ReliabilityBin:
+    """The runs whose p(success) fell in ``[low, high)`` (the last bin includes 1)."""
+
+    low: float
+    high: float
+    n: int
+    mean_p: float             # their mean p(success)
+    success_share: float      # the share of them labelled success
+    share_low: float          # its Wilson 95 % interval
+    share_high: float
+
+
+def reliability(labels: Sequence[str], p_success: np.ndarray,
+                bins: int = RELIABILITY_BINS) -> tuple[ReliabilityBin, ...]:
+    """The reliability table of probabilities ``p_success`` (n,) against ``labels`` (n,):
+    for each of ``bins`` equal-width bins of p that holds a run, the runs' mean p and the
+    share of them that are successes. Calibrated probabilities put the two close together
+    (within the share's interval); Naive Bayes tends to push p to 0 and 1.
+
+    Returns:
+        The non-empty bins, lowest first.
+    """
+    p = np.asarray(p_success, dtype=float)
+    actual = np.array([label == SUCCESS for label in labels], dtype=bool)
+    if p.shape != actual.shape:
+        raise ValueError(f"{len(p)} predictions for {len(actual)} labels")
+    index = np.minimum((np.clip(p, 0.0, 1.0) * bins).astype(int), bins - 1)
+    out = []
+    for b in range(bins):
+        inside = index == b
+        n = int(inside.sum())
+        if n == 0:
+            continue
+        successes = int(actual[inside].sum())
+        low, high = wilson_interval(successes, n)
+        out.append(ReliabilityBin(b / bins, (b + 1) / bins, n, float(p[inside].mean()),
+                                  successes / n, low, high))
+    return tuple(out)
+
+
 # --- a station's regression check (``assess --labels``) -------------------------
 
 

@@ -499,7 +499,8 @@ def draw_error(log: str, error: str, path: str | os.PathLike[str]) -> Path:
 
 
 def draw_training(summary: Any, training: TrainingSet, path: str | os.PathLike[str]) -> Path:
-    """Write the training picture: features per axis by class, LOO p(success), confusion."""
+    """Write the training picture: features per axis by class, LOO p(success), confusion,
+    and the reliability of the LOO p(success)."""
     figure = _figure()
     acc = summary.loo_accuracy
     colour = PASS_COLOUR if acc >= 0.9 else (ERROR_COLOUR if acc >= 0.75 else FAIL_COLOUR)
@@ -512,7 +513,7 @@ def draw_training(summary: Any, training: TrainingSet, path: str | os.PathLike[s
              "leave-one-out: each run scored by a classifier trained on all the others",
              advice], big_size=30)
     grid = figure.add_gridspec(2, 5, left=0.07, right=0.985, bottom=0.09, top=0.78,
-                               width_ratios=[1, 1, 1, 0.05, 1.7], wspace=0.4, hspace=0.4)
+                               width_ratios=[1, 1, 1, 0.05, 2.3], wspace=0.4, hspace=0.4)
     rng = np.random.default_rng(_JITTER_SEED)
     for j, axis in enumerate(AXES):
         row, col = divmod(j, 3)
@@ -531,8 +532,9 @@ def draw_training(summary: Any, training: TrainingSet, path: str | os.PathLike[s
             ax.set_ylabel(FEATURE_LABELS.get(training.feature_kind, training.feature_kind),
                           fontsize=11)
 
-    inner = grid[:, 4].subgridspec(2, 1, hspace=0.45, height_ratios=[1, 1.1])
-    cm_ax = figure.add_subplot(inner[0])
+    inner = grid[:, 4].subgridspec(2, 2, hspace=0.45, wspace=0.75, height_ratios=[1, 1.1],
+                                   width_ratios=[1, 1])
+    cm_ax = figure.add_subplot(inner[0, 0])
     c = np.asarray(summary.loo_confusion)
     cm_ax.imshow(c, cmap="Blues", vmin=0, vmax=max(int(c.max()), 1) * 1.6)
     for i in range(2):
@@ -546,7 +548,8 @@ def draw_training(summary: Any, training: TrainingSet, path: str | os.PathLike[s
     cm_ax.set_ylabel("labelled", fontsize=12)
     cm_ax.set_title("leave-one-out confusion", fontsize=14, fontweight="bold")
 
-    loo_ax = figure.add_subplot(inner[1])
+    _reliability(figure.add_subplot(inner[0, 1]), training)
+    loo_ax = figure.add_subplot(inner[1, :])
     labels = np.array(training.labels)
     for x, cls, colour, marker in ((0, SUCCESS, SUCCESS_COLOUR, "o"),
                                    (1, FAILURE, FAILURE_COLOUR, "s")):
@@ -579,6 +582,39 @@ def draw_training(summary: Any, training: TrainingSet, path: str | os.PathLike[s
                      fontweight="bold")
     loo_ax.grid(alpha=0.3, axis="x")
     return _save(figure, Path(path))
+
+
+def _reliability(ax: Any, training: TrainingSet) -> None:
+    """Leave-one-out p(success) against the share of successes, per bin of p
+    (:func:`mapcli.metrics.reliability`): on the diagonal when p means what it says."""
+    from mapcli.metrics import reliability
+
+    finite = np.isfinite(training.loo_p_success)
+    p = training.loo_p_success[finite]
+    labels = [label for label, keep in zip(training.labels, finite, strict=True) if keep]
+    ax.plot([0, 1], [0, 1], color="#888888", linestyle="--", linewidth=1.2)
+    for b in reliability(labels, p):
+        ax.errorbar(b.mean_p, b.success_share,
+                    yerr=[[max(b.success_share - b.share_low, 0.0)],
+                          [max(b.share_high - b.success_share, 0.0)]],
+                    fmt="o", color=SUCCESS_COLOUR, markersize=5 + 2.2 * np.sqrt(b.n),
+                    capsize=3, zorder=3)
+        ax.annotate(str(b.n), (b.mean_p, b.success_share), textcoords="offset points",
+                    xytext=(9, -4) if b.mean_p < 0.7 else (-12, -4),
+                    ha="left" if b.mean_p < 0.7 else "right", fontsize=10, color="#222222")
+    brier = float(np.mean((p - np.array([v == SUCCESS for v in labels])) ** 2)) if len(p) \
+        else float("nan")
+    ax.set_xlim(-0.05, 1.05)
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_xticks([0, 0.5, 1])
+    ax.set_yticks([0, 0.5, 1])
+    ax.tick_params(labelsize=11)
+    ax.set_xlabel("leave-one-out p(success)", fontsize=12)
+    ax.set_ylabel("share of successes", fontsize=12)
+    ax.text(0.04, 0.96, f"Brier {brier:.3f}", transform=ax.transAxes, fontsize=11,
+            va="top", ha="left", color="#222222")
+    ax.set_title("reliability", fontsize=14, fontweight="bold")
+    ax.grid(alpha=0.3)
 
 
 class AssessmentPictures:

@@ -65,6 +65,7 @@ from mapcli.errors import (
 from mapcli.features import check_feature_kind, feature_names, feature_width
 from mapcli.ingest import IngestSettings, ingest, prepare_run
 from mapcli.labels import FAILURE, SUCCESS, LabelledLog, check_training_set
+from mapcli.metrics import ReliabilityBin, reliability
 from mapcli.model.axes import AXES, axis_columns, live_axes
 from mapcli.model.gp import AxisGP, WrenchModel
 from mapcli.model.kernel import KERNEL, InputScaling
@@ -284,6 +285,8 @@ class TrainSummary:
     threshold: float = 0.5          # the pass line stored in the model
     max_escape: float | None = None  # what the pass line was chosen for (--max-escape)
     choice: KindChoice | None = None  # the candidates' CV accuracies, the kind kept
+    loo_reliability: tuple[ReliabilityBin, ...] = ()  # leave-one-out p against the labels
+    loo_brier: float = float("nan")   # the Brier score of the leave-one-out p
 
 
 def _display_path(path: Path) -> str:
@@ -408,6 +411,8 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
         feature_means={label: features[np.array(labels) == label].mean(axis=0)
                        for label in (SUCCESS, FAILURE)},
         elapsed_s=time.perf_counter() - started, axes=axes,
+        loo_reliability=reliability(labels, loo),
+        loo_brier=float(np.mean((loo - actual) ** 2)),
     )
 
 

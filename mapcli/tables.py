@@ -75,6 +75,15 @@ def _pass_line(threshold: float, max_escape: float | None) -> str:
             f"<= {max_escape:.1%} (--max-escape)")
 
 
+def reliability_text(table: Any, brier: float) -> str:
+    """``leave-one-out reliability (p(success) bin: mean p -> share of successes [95 %],
+    runs): 0-0.2: 0.01 -> 0% [0%, 28%] (10); ...; Brier 0.012``."""
+    cells = "; ".join(f"{b.low:.1f}-{b.high:.1f}: {b.mean_p:.2f} -> {b.success_share:.0%} "
+                      f"[{b.share_low:.0%}, {b.share_high:.0%}] ({b.n})" for b in table)
+    return ("leave-one-out reliability (p(success) bin: mean p -> share of successes "
+            f"[95 %], runs): {cells}; Brier {brier:.3f}")
+
+
 def train_summary(console: Any, summary: Any) -> None:
     console.print(f"{_trained(summary)} ({summary.elapsed_s:.1f} s)", markup=False)
     if summary.choice is not None:
@@ -86,6 +95,9 @@ def train_summary(console: Any, summary: Any) -> None:
     c = summary.loo_confusion
     console.print(f"leave-one-out confusion (rows actual, cols predicted success/failure): "
                   f"success [{c[0, 0]} {c[0, 1]}]  failure [{c[1, 0]} {c[1, 1]}]")
+    if summary.loo_reliability:
+        console.print(reliability_text(summary.loo_reliability, summary.loo_brier),
+                      markup=False)
     n = len(summary.axes)
     groups = (("residual", "rise", "drop") if summary.feature_kind == "transient"
               else (summary.feature_kind,))

@@ -292,3 +292,15 @@ def test_the_t_quantile_written_out_equals_scipys(dof: int) -> None:
     assert t_quantile_two_sided(dof, UNLIKE_TAIL) == pytest.approx(
         -stdtrit(dof, 0.5 * UNLIKE_TAIL), rel=1e-9)
     assert t_quantile_two_sided(dof, 0.05) == pytest.approx(-stdtrit(dof, 0.025), rel=1e-9)
+
+
+def test_train_prints_the_reliability_of_its_leave_one_out_p(trained):
+    import re
+
+    _, done = trained
+    line = next(v for v in done.stdout.splitlines() if v.startswith("leave-one-out reliability"))
+    counts = [int(v) for v in re.findall(r"\((\d+)\)", line.split(": ", 1)[1])]
+    assert sum(counts) == 12                      # every training run is in one bin
+    shares = [float(v) for v in re.findall(r"-> (\d+)%", line)]
+    assert all(0.0 <= v <= 100.0 for v in shares)
+    assert re.search(r"Brier \d\.\d{3}$", line)

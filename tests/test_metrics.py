@@ -59,3 +59,23 @@ def test_a_class_that_is_absent_has_no_rate() -> None:
     stats = verdict_stats(["success", "success"], np.array([1.0, 0.0]))
     assert math.isnan(stats.escape_rate)
     assert stats.balanced_accuracy == pytest.approx(0.5)
+
+
+def test_reliability_bins_hold_their_runs_mean_p_and_success_share() -> None:
+    from mapcli.metrics import reliability, wilson_interval
+
+    p = np.array([0.0, 0.05, 0.1, 0.5, 0.55, 0.99, 1.0, 1.0])
+    labels = ["failure", "failure", "success", "failure", "success", "success", "success",
+              "failure"]
+    table = reliability(labels, p, bins=5)
+    assert [(b.low, b.high, b.n) for b in table] == [(0.0, 0.2, 3), (0.4, 0.6, 2),
+                                                     (0.8, 1.0, 3)]   # empty bins left out
+    first, middle, last = table
+    assert first.mean_p == pytest.approx(0.05) and first.success_share == pytest.approx(1 / 3)
+    assert middle.success_share == 0.5
+    assert last.mean_p == pytest.approx(0.99 / 3 + 2 / 3)           # p = 1 is in the last bin
+    assert last.success_share == pytest.approx(2 / 3)
+    assert (last.share_low, last.share_high) == wilson_interval(2, 3)
+    assert sum(b.n for b in table) == len(p)
+    with pytest.raises(ValueError, match="3 predictions for 2 labels"):
+        reliability(["success", "failure"], np.zeros(3))
