@@ -11,7 +11,7 @@ pseudo-runs at the pooled value::
     var_kl <- (n_l var_kl + nu var_pool_k) / (n_l + nu)
 
 ``nu = 0`` is the seed's maximum-likelihood estimate; ``tied`` gives both classes the
-pooled variance (a linear rule); mapcli ships ``nu = 8``
+pooled variance (a linear rule); mapcli ships ``nu = 1``
 (:data:`mapcli.classifier.VARIANCE_PRIOR_RUNS`). Tune on a seed you do not report::
 
     mapcli simulate /work/tune_seed1 --seed 1
@@ -40,8 +40,8 @@ TIED = 1e12
 """Pseudo-runs that make both classes' variances the pooled ones (a linear rule)."""
 
 VARIANTS: tuple[tuple[str, float], ...] = (
-    ("nu 0 (the seed)", 0.0), ("nu 1", 1.0), ("nu 2", 2.0), ("nu 4", 4.0),
-    ("nu 8 (shipped)", 8.0), ("nu 16", 16.0), ("nu 32", 32.0), ("tied", TIED))
+    ("nu 0 (the seed)", 0.0), ("nu 1 (shipped)", 1.0), ("nu 2", 2.0), ("nu 4", 4.0),
+    ("nu 8", 8.0), ("nu 16", 16.0), ("nu 32", 32.0), ("tied", TIED))
 
 
 @contextlib.contextmanager

@@ -25,15 +25,19 @@ of that feature::
 
 Still eq. 7 with one normal per feature and class, still fitted on the labelled runs
 alone; with many runs per class it tends to the maximum-likelihood estimate. ``nu = 0``
-is the seed's estimate, kept for the ``paper`` kind (:func:`prior_runs_for`). Chosen on
-the two tuning seeds (``benchmarks/research_classifier.py``; docs/method.md has the
-table): over ``nu`` = 1 ... 32 and tied variances, states and leave-one-out accuracy
-rose by 1-4 points from ``nu = 0`` and sat on a plateau from ``nu`` = 8 (seed 1 states
-95.7 -> 96.2 %, seed 2 91.4 -> 95.2 %), the Brier score fell (0.049 -> 0.047, 0.083 ->
-0.047), escapes rose by one run of 100 on each; larger ``nu`` raised the escapes when
-the runs come from another demo (``demos``: 10 -> 19 of 180 on seed 1 from ``nu`` 8 to
-32). The price is escapes: on the reported sample logs, measured after the choice, states
-escapes rose 0 -> 6 of 100 while false rejects fell 12 -> 7 of 110 (docs/method.md).
+is the seed's estimate, kept for the ``paper`` kind (:func:`prior_runs_for`).
+
+Chosen on the tuning seeds 1, 2 and 3 (``benchmarks/research_classifier.py``;
+docs/method.md has the table), escapes first: every ``nu`` > 0 cut the false rejects and
+raised states and leave-one-out accuracy, and every one passed more failed parts.
+``nu = 8`` was chosen first, on seeds 1 and 2 by accuracy (a plateau from 8); seed 3,
+made afterwards as a check, showed its price: states escapes 4 -> 11 of 100 (and on the
+reported sample logs, already seen then, 0 -> 6). Over seeds 1-3 ``nu = 1`` keeps the
+accuracy of ``nu = 8`` (states 94.8 against 94.6 %, loo 94.5 against 94.5 %, Brier
+0.054 against 0.056; ``nu = 0``: 92.5 %, 93.2 %, 0.073) at fewer escapes (states 17
+against 23 of 300, loo 17 against 21; ``nu = 0``: 14 and 14) and false rejects 16
+against 33 of 330 for ``nu = 0``. Larger ``nu`` buys accuracy on runs of another demo
+(``demos``, 66.9 % at 1, 75.8 % at 8) with more escapes.
 """
 
 from __future__ import annotations
@@ -50,7 +54,7 @@ from mapcli.errors import FitError, LabelsError, ModelError
 CLASSES: tuple[str, ...] = ("failure", "success")
 """Class labels, in the (sorted) order of the classifier's columns."""
 
-VARIANCE_PRIOR_RUNS = 8.0
+VARIANCE_PRIOR_RUNS = 1.0
 """Pseudo-runs of the station's variance prior (module notes)."""
 
 SEED_EXACT_KINDS: tuple[str, ...] = ("paper",)
