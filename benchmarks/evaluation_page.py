@@ -1,14 +1,15 @@
 """Write docs/evaluation.md from `mapcli evaluate --baselines` runs, one per corpus.
 
     python benchmarks/evaluation_page.py sample_logs SEED1_DIR HIRO_DIR \\
-        --tuning2 SEED2_DIR --cache /tmp/mapcli-eval-cache --out docs/evaluation.md
+        --tuning-seed 2 SEED2_DIR --tuning-seed 3 SEED3_DIR \\
+        --cache /tmp/mapcli-eval-cache --out docs/evaluation.md
 
 * ``sample_logs``: the shipped sample logs (``mapcli simulate sample_logs --seed 0``),
   reported;
 * ``SEED1_DIR``: ``mapcli simulate SEED1_DIR --seed 1``, the tuning seed: constants and
   defaults are chosen there and it is shown as such, not as a result;
-* ``SEED2_DIR`` (``--tuning2``, optional): ``mapcli simulate SEED2_DIR --seed 2``, a second
-  tuning corpus, shown as such;
+* ``SEEDn_DIR`` (``--tuning-seed n DIR``, optional, repeatable): ``mapcli simulate DIR
+  --seed n``, more tuning corpora, shown as such;
 * ``HIRO_DIR``: the real HIRO snap-fit logs converted by ``benchmarks/hiro_to_mcap.py``
   (HIRO_SA_DATA by Hongmin Wu et al., ODbL), reported.
 
@@ -28,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mapcli import tables
+from mapcli.classifier import VARIANCE_PRIOR_RUNS
 from mapcli.evaluation import (
     BASELINES,
     STATION,
@@ -135,9 +137,9 @@ Corpora:
   They say how mapcli behaves on these simulations, not how it will do on a real station.
   Reported.
 - {tuning}: `mapcli simulate DIR --seed N`, the same generator with other seeds. Every
-  constant and default is to be chosen on these (seed 2 was added for the variance
-  prior; the earlier choices were made on seed 1), never on the reported corpora; they
-  are shown so that the choices can be checked, not as results.
+  constant and default is to be chosen on these (seeds 2 and 3 were added for the
+  variance prior; the earlier choices were made on seed 1), never on the reported
+  corpora; they are shown so that the choices can be checked, not as results.
 - **{hiro}**: real robot logs (HIRO_SA_DATA, ODbL; see its section). Reported.
 
 Methods (rows): **`mapcli`** is exactly what `fit-demo` + `train` + `assess` do with their
@@ -145,8 +147,8 @@ shipped defaults, including the choice `train` makes by itself: `--features auto
 the `{default}` features unless 5-fold cross-validation on the training split favours
 another label-free kind by at least 3 runs (`mapcli/decision.py`); Gaussian Naive Bayes
 with the station's variance prior (each class's variances pulled towards the pooled ones by
-8 pseudo-runs, `mapcli/classifier.py`; chosen on tuning seeds 1 and 2 before these tables
-were made with it); pass line 0.5, the "unlike every training run" guard and the click
+{prior:g} pseudo-run(s), `mapcli/classifier.py`; chosen on tuning seeds 1-3, see its notes for
+the order of events); pass line 0.5, the "unlike every training run" guard and the click
 guard (a click far weaker than every training success's, relative to its demo's, is failed
 for review;
 `mapcli/validation.py` `station_feature_kinds` / `station_classifier` / `station_predict`):
@@ -164,8 +166,8 @@ per-step min/max band of the successful training runs' wrench with a margin fitt
 training runs), `dtw_1nn` (DTW nearest neighbour on the wrench), `majority` (the training
 split's commoner label; p(success) = its success fraction) and `trivial` (run duration and
 peak |wrench| per axis with the seed's maximum-likelihood Naive Bayes: it exposes confounds;
-with the station's prior it scored lower on `states` and `loo` on both tuning seeds and
-1.6-2.5 points higher on `demos`, `benchmarks/research_classifier.py`). All methods see the
+with the station's prior it scored lower on `loo` on tuning seeds 1-3 and on `states` and
+`demos` on two of the three, `benchmarks/research_classifier.py`). All methods see the
 same DTW-aligned runs and the same splits. The default feature kind was not chosen by these
 tables.
 
@@ -178,9 +180,10 @@ confusions summed): accuracy with its Wilson 95 % interval, balanced accuracy, e
 (failed parts passed / failed parts), false-reject rate and the Brier score of p(success)
 (none for `envelope` and `dtw_1nn`, which give no probability).
 
-Regenerate: `python benchmarks/evaluation_page.py sample_logs SEED1_DIR HIRO_DIR --tuning2
-SEED2_DIR --cache DIR` (`SEEDn_DIR` from `mapcli simulate SEEDn_DIR --seed n`, `HIRO_DIR`
-from `benchmarks/hiro_to_mcap.py`); several minutes on 2 cores, seconds with a warm cache.
+Regenerate: `python benchmarks/evaluation_page.py sample_logs SEED1_DIR HIRO_DIR
+--tuning-seed 2 SEED2_DIR --tuning-seed 3 SEED3_DIR --cache DIR` (`SEEDn_DIR` from `mapcli
+simulate SEEDn_DIR --seed n`, `HIRO_DIR` from `benchmarks/hiro_to_mcap.py`); several
+minutes per corpus on 2 cores, seconds with a warm cache.
 
 """
 
@@ -190,8 +193,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("sample_root", type=Path)
     parser.add_argument("tuning_root", type=Path)
     parser.add_argument("hiro_root", type=Path)
-    parser.add_argument("--tuning2", type=Path, default=None,
-                        help="a second tuning corpus (mapcli simulate DIR --seed 2)")
+    parser.add_argument("--tuning-seed", nargs=2, action="append", default=[],
+                        metavar=("SEED", "DIR"),
+                        help="another tuning corpus, from mapcli simulate DIR --seed SEED")
     parser.add_argument("--cache", type=Path, required=True, help="feature cache root")
     parser.add_argument("--out", type=Path, default=Path("docs/evaluation.md"))
     parser.add_argument("--task", action="append", help="keep only this task (repeatable)")
@@ -204,9 +208,9 @@ def main(argv: list[str] | None = None) -> int:
         Corpus("tuning seed 1", "tuning seed 1 (mapcli simulate --seed 1, synthetic): "
                "constants and defaults are chosen here, not reported as results",
                args.tuning_root, False),
-        *([Corpus("tuning seed 2", "tuning seed 2 (mapcli simulate --seed 2, synthetic): "
-                  "constants and defaults are chosen here, not reported as results",
-                  args.tuning2, False)] if args.tuning2 is not None else []),
+        *(Corpus(f"tuning seed {seed}", f"tuning seed {seed} (mapcli simulate --seed {seed}, "
+                 "synthetic): constants and defaults are chosen here, not reported as "
+                 "results", Path(root), False) for seed, root in args.tuning_seed),
         Corpus("HIRO snap-fit", "real HIRO snap-fit logs (HIRO_SA_DATA, ODbL; reported)",
                args.hiro_root, True),
     ]
@@ -234,7 +238,8 @@ def main(argv: list[str] | None = None) -> int:
         sections.append(text)
     tuning = " and ".join(f"**{c.key}**" for c in corpora if not c.reported)
     intro = INTRO.format(sample=corpora[0].key, tuning=tuning, hiro=corpora[-1].key,
-                         runs=len(corpora), default=DEFAULT_FEATURE_KIND, folds=args.folds)
+                         runs=len(corpora), default=DEFAULT_FEATURE_KIND, folds=args.folds,
+                         prior=VARIANCE_PRIOR_RUNS)
     page = intro + "\n".join(_headline(reports)) + "\n" + "\n".join(sections)
     args.out.write_text(page)
     print(f"wrote {args.out}", file=sys.stderr)
