@@ -123,10 +123,10 @@ than any good run's is not how a snap fails, relative because another demo moves
 demos row had been seen (docs/evaluation.md says so).
 
 The table is with the seed's Naive Bayes variances. With the station's variance prior
-(:mod:`mapcli.classifier`, chosen after the guard) the guard matters more and 1.5 is
-still the best margin on the tuning logs: off 92.4 % states with 12 escapes, margin
-1.0 / 1.5 / 2.0 / 3.0 gave 95.7 / 96.2 / 95.2 / 93.8 % with 4 / 4 / 6 / 9 escapes
-(loo 96.2 / 96.7 / 95.7 / 93.8 %).
+(:mod:`mapcli.classifier`, chosen after the guard; 1 pseudo-run) 1.5 is still the best
+margin on the tuning logs: off 94.8 % states with 6 escapes, margin 1.0 / 1.5 / 2.0 /
+3.0 gave 95.7 / 96.2 / 95.7 / 95.2 % with 3 / 3 / 4 / 5 escapes (loo 95.7 / 96.2 / 95.7
+/ 95.2 %).
 
 Nothing here prints.
 """

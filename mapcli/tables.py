@@ -232,7 +232,8 @@ def _variances_text(prior_runs: float | None) -> str:
                 "train` again to use the variance prior)")
     if prior_runs == 0.0:
         return "maximum likelihood (the seed's)"
-    return f"with a prior of {prior_runs:g} pseudo-runs at the classes' pooled variance"
+    runs = "pseudo-run" if prior_runs == 1.0 else "pseudo-runs"
+    return f"with a prior of {prior_runs:g} {runs} at the classes' pooled variance"
 
 
 # --- evaluate -------------------------------------------------------------------

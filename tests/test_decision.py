@@ -192,7 +192,7 @@ def test_train_records_its_variance_prior_and_info_shows_it(trained):
     stored = load((model / entry.file).read_bytes())
     assert NaiveBayes.from_dict(stored["naive_bayes"]).prior_runs == VARIANCE_PRIOR_RUNS
     shown = run_mapcli("info", model)
-    assert f"with a prior of {VARIANCE_PRIOR_RUNS:g} pseudo-runs" in shown.stdout
+    assert f"with a prior of {VARIANCE_PRIOR_RUNS:g} pseudo-run" in shown.stdout
 
 
 

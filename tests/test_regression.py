@@ -66,12 +66,13 @@ FLOOR_METHODS = ("mapcli", *FEATURE_KINDS, "envelope", "majority", "trivial")
 # Measured (accuracy / reference): the seed feature on screwing dataset3 (demos 0.425,
 # states and loo 0.5 / 0.5) and square snap-fit dataset1 (states 0.35, loo 0.45 / 0.5); the
 # envelope trained on screwing dataset2, assessed on datasets 1 and 3 (0.5 / 0.5); `band`
-# trained on screwing dataset2 or 3 (0.5 / 0.5: a band does not transfer across demos);
-# and the forced NB kinds on the tweeter snap-fit, 13 of whose 15 runs are successes:
-# transient, bhattacharyya and band 0.867 (ties "always pass"), residual 0.8 / 0.867,
-# trivial 0.733, paper 0.333. With the station's variance prior (mapcli.classifier) the
-# `mapcli` row there scores 1.0 (states and loo) and 0.775 trained on screwing dataset2
-# (it was 0.8 and 0.45 with the seed's variances), so those rows are pinned now.
+# trained on screwing dataset2 or 3 (0.5 / 0.5: a band does not transfer across demos) and
+# `residual` trained on screwing dataset2 (0.475 / 0.5); and the forced NB kinds on the
+# tweeter snap-fit, 13 of whose 15 runs are successes: transient, bhattacharyya,
+# predictive and band 0.867 (ties "always pass"), residual 0.8 / 0.867, trivial 0.733,
+# paper 0.333. With the station's variance prior (mapcli.classifier) the `mapcli` row
+# there scores 0.933 (states and loo) and 0.65 trained on screwing dataset2 (it was 0.8
+# and 0.45 with the seed's variances), so those rows are pinned now.
 KNOWN_BELOW_MAJORITY = frozenset({
     "screwing/dataset2/demos/envelope",
     "screwing/dataset3/demos/paper",
@@ -80,7 +81,9 @@ KNOWN_BELOW_MAJORITY = frozenset({
     "square_snap_fit/dataset1/loo/paper",
     "square_snap_fit/dataset1/states/paper",
     *(f"tweeter_snap_fit/dataset1/{protocol}/{method}" for protocol in ("states", "loo")
-      for method in ("transient", "bhattacharyya", "paper", "trivial", "residual", "band")),
+      for method in ("transient", "bhattacharyya", "predictive", "paper", "trivial",
+                     "residual", "band")),
+    "screwing/dataset2/demos/residual",
     "screwing/dataset2/demos/band",
     "screwing/dataset3/demos/band",
 })
