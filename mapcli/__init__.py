@@ -10,6 +10,7 @@ station -> CLI (docs/architecture.md). Every module:
                   definitions (the ROS message texts shared with the simulator and
                   the test writers); ``read_log`` and ``inspect_log`` are its face
     geometry      quaternion helpers (x y z w)
+    numbers       numeric helpers of the per-part path that import nothing (median)
   run
     runs          a normalized, goal-relative run, its ``RunMeta`` record and npz file
     alignment     DTW-align a run onto a reference run's time steps
@@ -21,7 +22,11 @@ station -> CLI (docs/architecture.md). Every module:
                   log-det, BLAS control)
   features and verdict
     features      similarity features between two sets of GPs (seed eqs. 5-6)
-    classifier    Gaussian Naive Bayes on the features (seed eqs. 7-8)
+    band          the training successes' residual band (the ``band`` kind)
+    classifier    Gaussian Naive Bayes on the features (seed eqs. 7-8), variance prior
+    decision      what train chooses: the kind, the pass line; the guards' rules
+    reasons       why a run failed: spans outside the band, clicks unlike the good runs'
+    metrics       verdict statistics: Wilson intervals, escape rate, Brier, reliability
     validation    cross-validation, leave-one-out and confusion, for train and evaluate
     labels        the labels CSV of a training set
     baselines     the envelope check and DTW 1-NN a QA engineer would try instead

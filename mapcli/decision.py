@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from mapcli import numbers
 from mapcli.labels import SUCCESS
 from mapcli.metrics import wilson_interval
 from mapcli.validation import cross_validate, nb_predictor
@@ -367,7 +368,7 @@ def training_rate(rates: Sequence[float | None]) -> TrainingRate | None:
     if not rates or any(r is None for r in rates):
         return None
     values = np.array(rates, dtype=float)
-    return TrainingRate(float(np.median(values)), float(values.min()), float(values.max()),
+    return TrainingRate(numbers.median(values), float(values.min()), float(values.max()),
                         len(values))
 
 
@@ -381,7 +382,7 @@ def rate_differs(rate_hz: float, reference_hz: float,
 def odd_rates(rates: Sequence[float], tolerance: float = RATE_TOLERANCE) -> list[int]:
     """Indices of the rates (Hz) that differ from their median by more than the tolerance
     (:func:`rate_differs`): training runs not comparable with the others'."""
-    median = float(np.median(np.asarray(rates, dtype=float)))
+    median = numbers.median(np.asarray(rates, dtype=float))
     return [i for i, r in enumerate(rates) if rate_differs(r, median, tolerance)]
 
 

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from mapcli import __version__, geometry
+from mapcli import __version__, geometry, numbers
 from mapcli.errors import RunError, UsageError
 
 RUN_FORMAT_VERSION = 1
@@ -304,7 +304,7 @@ def wrench_rate(t_ns: np.ndarray) -> float:
     positive = periods[periods > 0]
     if len(positive) == 0:
         return 0.0
-    limit = max(GAP_PERIODS * float(np.median(positive)), GAP_FLOOR_S * 1e9)
+    limit = max(GAP_PERIODS * numbers.median(positive), GAP_FLOOR_S * 1e9)
     flowing = periods[periods <= limit]
     total = float(flowing.sum())
     return len(flowing) * 1e9 / total if total > 0 else 0.0
@@ -414,7 +414,7 @@ def _gap_warning(role: str, stream: Any, start_ns: int, end_ns: int,
     periods = steps[steps > 0]
     if len(periods) == 0:
         return None
-    median = float(np.median(periods))
+    median = numbers.median(periods)
     limit = max(GAP_PERIODS * median, GAP_FLOOR_S * 1e9)
     lo = np.maximum(t[:-1], start_ns)
     hi = np.minimum(t[1:], end_ns)

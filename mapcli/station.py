@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from mapcli import __version__
+from mapcli import __version__, numbers
 from mapcli.band import SuccessBand, band_features, band_predict, fit_band, residuals, stack
 from mapcli.classifier import NaiveBayes
 from mapcli.cluster import Cluster, as_given
@@ -432,7 +432,7 @@ def check_one_rate(examples: Sequence[LabelledLog], rates: Sequence[float | None
     odd = odd_rates([rate for _, rate in known])
     if not odd:
         return
-    median = float(np.median([rate for _, rate in known]))
+    median = numbers.median([rate for _, rate in known])
     named = ", ".join(f"{known[i][0].path} ({known[i][1]:.4g} Hz)" for i in odd[:3])
     more = f" and {len(odd) - 3} more" if len(odd) > 3 else ""
     sources = {example.source for example in examples}

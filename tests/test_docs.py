@@ -116,3 +116,16 @@ def test_ci_runs_exactly_the_readme_test_command():
     options = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["pytest"]
     assert options["ini_options"]["testpaths"] == ["tests"]
     assert list((root / "tests").glob("test_*.py"))
+
+
+def test_the_package_docstring_lists_every_module() -> None:
+    import re
+    from pathlib import Path
+
+    import mapcli
+
+    package = Path(mapcli.__file__).parent
+    listed = set(re.findall(r"^    (\w+)/? ", mapcli.__doc__ or "", re.M))
+    modules = {p.stem for p in package.glob("*.py") if not p.stem.startswith("__")}
+    folders = {p.name for p in package.iterdir() if (p / "__init__.py").is_file()}
+    assert modules | folders <= listed, sorted((modules | folders) - listed)

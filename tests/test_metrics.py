@@ -79,3 +79,4 @@ def test_reliability_bins_hold_their_runs_mean_p_and_success_share() -> None:
     assert sum(b.n for b in table) == len(p)
     with pytest.raises(ValueError, match="3 predictions for 2 labels"):
         reliability(["success", "failure"], np.zeros(3))
+

@@ -171,7 +171,7 @@ def test_assess_with_the_default_kind_fits_no_gp_and_imports_no_scipy() -> None:
         "            'sample_logs/screwing/dataset1/rep_01.mcap']\n"
         "try:\n    main()\nexcept SystemExit as exc:\n    code = exc.code\n"
         "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'sklearn', "
-        "'matplotlib', 'pydantic', 'joblib'})\n"
+        "'matplotlib', 'pydantic', 'joblib'} | {m for m in sys.modules if m == 'numpy.ma'})\n"
         "print('RESULT', code, len(fits), ','.join(heavy) or '-')\n"
     )
     out = subprocess.run([sys.executable, "-c", code], cwd=repo, capture_output=True,

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from mcap.records import Message
 
+from mapcli import numbers
 from mapcli.errors import LogError, StreamError, TruncatedLogError
 from mapcli.logs.container import LISTED
 from mapcli.logs.decoding import (
@@ -357,8 +358,8 @@ def time_base_of(sinks: dict[str, Sink], requested: str | None, path: Path,
             return "log"
     # Two header clocks that disagree (e.g. an F/T box stamping with its own clock)
     # would shift the wrench against the pose: compare each stream's receive delay.
-    delays = [float(np.median(np.frombuffer(sink.t_log, dtype=np.int64)
-                              - np.frombuffer(sink.t_stamp, dtype=np.int64))) * 1e-9
+    delays = [numbers.median(np.frombuffer(sink.t_log, dtype=np.int64)
+                             - np.frombuffer(sink.t_stamp, dtype=np.int64)) * 1e-9
               for sink in pair]
     gap = abs(delays[0] - delays[1])
     if gap > CLOCK_DISAGREEMENT_S:

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 from mcap.records import Message
 
-from mapcli import geometry
+from mapcli import geometry, numbers
 from mapcli.errors import LogError, StreamError, TfError, UsageError
 from mapcli.logs.container import shown_names
 from mapcli.logs.decoding import DecoderUnavailable, SchemaUnusable, make_decoder
@@ -447,7 +447,7 @@ def _check_gaps(edge: EdgeSamples, t: np.ndarray, start: int, end: int, base: st
     inside = t[(t >= start) & (t <= end)]
     steps = np.diff(np.concatenate([[start], inside, [end]]))
     periods = np.diff(t)
-    allowed = max(GAP_PERIODS * float(np.median(periods)), GAP_FLOOR_S * 1e9)
+    allowed = max(GAP_PERIODS * numbers.median(periods), GAP_FLOOR_S * 1e9)
     worst = int(np.argmax(steps))
     if steps[worst] > allowed:
         at_s = (int(np.concatenate([[start], inside])[worst]) - start) * 1e-9
