@@ -253,10 +253,16 @@ def research_corpus(argv: list[str], description: str) -> tuple[Path, list[Any]]
 
 
 def pooled_line(label: str, summary: Any) -> str:
-    """One line of a research table: an ``evaluate`` summary's pooled accuracy [Wilson
-    95 %], escapes, false rejects and Brier score."""
-    v = summary.pooled
-    return (f"{label} {summary.protocol:6s} {100 * v.accuracy:5.1f} % "
+    """One line of a research table: an ``evaluate`` summary's protocol and pooled
+    :func:`stats_line`."""
+    return stats_line(f"{label} {summary.protocol:6s}", summary.pooled)
+
+
+def stats_line(label: str, v: Any) -> str:
+    """One line of a research table: held-out verdicts' accuracy [Wilson 95 %], escapes,
+    false rejects and Brier score (:class:`mapcli.metrics.VerdictStats` ``v``)."""
+    brier = f"{v.brier:.3f}" if v.brier == v.brier else "-"   # nan: pass/fail only
+    return (f"{label} {100 * v.accuracy:5.1f} % "
             f"[{100 * v.accuracy_low:4.1f}, {100 * v.accuracy_high:4.1f}]  "
-            f"escapes {int(v.confusion[1, 0]):3d}/{v.n_failure:<3d} false rejects "
-            f"{int(v.confusion[0, 1]):3d}/{v.n_success:<3d} Brier {v.brier:.3f}")
+            f"escapes {v.escapes:3d}/{v.n_failure:<3d} false rejects "
+            f"{v.false_rejects:3d}/{v.n_success:<3d} Brier {brier}")

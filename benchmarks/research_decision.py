@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _common import stats_line
 
 from mapcli.classifier import fit_naive_bayes
 from mapcli.decision import choose_kind, escape_threshold
@@ -208,9 +209,7 @@ def main(argv: list[str]) -> int:
                 p_all.append(p)
             s = verdict_stats(labels_all, np.concatenate(p_all),
                               probabilistic=method != "auto+cal+esc")
-            print(f"{method:14s} acc {s.accuracy:6.1%} [{s.accuracy_low:5.1%}, "
-                  f"{s.accuracy_high:5.1%}]  escape {s.escape_rate:5.1%}  false-reject "
-                  f"{s.false_reject_rate:5.1%}  Brier {s.brier:.3f}")
+            print(stats_line(f"{method:14s}", s))
     return 0
 
 

@@ -23,6 +23,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from _common import stats_line
 
 from mapcli.evaluation import (
     PASS_FAIL_ONLY,
@@ -69,10 +70,7 @@ def main(argv: list[str]) -> int:
         v = verdict_stats(labels[method], np.concatenate(scores[method]),
                           threshold=ASSESS_THRESHOLD,
                           probabilistic=method not in PASS_FAIL_ONLY)
-        brier = "-" if v.brier is None or not np.isfinite(v.brier) else f"{v.brier:.3f}"
-        print(f"{method:13s} {100 * v.accuracy:5.1f} % [{100 * v.accuracy_low:4.1f}, "
-              f"{100 * v.accuracy_high:4.1f}] of {v.n}  escape {100 * v.escape_rate:4.1f} %  "
-              f"false reject {100 * v.false_reject_rate:4.1f} %  Brier {brier}")
+        print(stats_line(f"{method:13s}", v))
     return 0
 
 

@@ -587,7 +587,7 @@ def draw_training(summary: Any, training: TrainingSet, path: str | os.PathLike[s
 def _reliability(ax: Any, training: TrainingSet) -> None:
     """Leave-one-out p(success) against the share of successes, per bin of p
     (:func:`mapcli.metrics.reliability`): on the diagonal when p means what it says."""
-    from mapcli.metrics import reliability
+    from mapcli.metrics import reliability, verdict_stats
 
     finite = np.isfinite(training.loo_p_success)
     p = training.loo_p_success[finite]
@@ -602,8 +602,7 @@ def _reliability(ax: Any, training: TrainingSet) -> None:
         ax.annotate(str(b.n), (b.mean_p, b.success_share), textcoords="offset points",
                     xytext=(9, -4) if b.mean_p < 0.7 else (-12, -4),
                     ha="left" if b.mean_p < 0.7 else "right", fontsize=10, color="#222222")
-    brier = float(np.mean((p - np.array([v == SUCCESS for v in labels])) ** 2)) if len(p) \
-        else float("nan")
+    brier = verdict_stats(labels, p).brier
     ax.set_xlim(-0.05, 1.05)
     ax.set_ylim(-0.05, 1.05)
     ax.set_xticks([0, 0.5, 1])

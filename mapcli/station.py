@@ -65,7 +65,7 @@ from mapcli.errors import (
 from mapcli.features import check_feature_kind, feature_names, feature_width
 from mapcli.ingest import IngestSettings, ingest, prepare_run
 from mapcli.labels import FAILURE, SUCCESS, LabelledLog, check_training_set
-from mapcli.metrics import ReliabilityBin, reliability
+from mapcli.metrics import ReliabilityBin, reliability, verdict_stats
 from mapcli.model.axes import AXES, axis_columns, live_axes
 from mapcli.model.gp import AxisGP, WrenchModel
 from mapcli.model.kernel import KERNEL, InputScaling
@@ -412,7 +412,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                        for label in (SUCCESS, FAILURE)},
         elapsed_s=time.perf_counter() - started, axes=axes,
         loo_reliability=reliability(labels, loo),
-        loo_brier=float(np.mean((loo - actual) ** 2)),
+        loo_brier=verdict_stats(labels, loo).brier,
     )
 
 
