@@ -186,3 +186,87 @@ def test_train_uses_the_prior_except_for_the_seeds_own_kind() -> None:
         assert chosen.naive_bayes.prior_runs == prior_runs_for(kind)
         expected = fit_naive_bayes(X, labels, prior_runs=prior_runs_for(kind))
         np.testing.assert_array_equal(chosen.naive_bayes.var, expected.var)
+        # the seed's own kind keeps eq. 7's plug-in normal; the others the Student-t
+        assert chosen.naive_bayes.student_t == (kind != "paper")
+
+
+# --- the station's Student-t predictive ----------------------------------------------------
+
+
+@pytest.mark.parametrize("prior_runs", [0.0, 1.0, 8.0])
+def test_the_student_t_predictive_is_the_posterior_predictive_of_the_normal(
+        prior_runs: float) -> None:
+    from scipy.stats import t as student
+
+    X, labels = training_set(8, n=14)
+    nb = fit_naive_bayes(X, labels, prior_runs=prior_runs, student_t=True)
+    plain = fit_naive_bayes(X, labels, prior_runs=prior_runs)
+    np.testing.assert_array_equal(nb.theta, plain.theta)             # the same estimates
+    np.testing.assert_array_equal(nb.var, plain.var)
+    n = np.array([labels.count(c) for c in CLASSES], dtype=float)[:, None]
+    dof = n + prior_runs - 1.0
+    # the scaled-inverse-chi^2 posterior of the variance, the mean's uncertainty added
+    scale2 = plain.var * (n + prior_runs) / dof * (1.0 + 1.0 / n)
+    got_dof, got_scale2 = nb.predictive_dof_and_scale()
+    np.testing.assert_allclose(got_dof, dof, rtol=1e-15)
+    np.testing.assert_allclose(got_scale2, scale2, rtol=1e-12)
+    x = np.random.default_rng(9).normal(size=(5, X.shape[1])) * 3.0
+    expected = student.logpdf(x[:, None, :], df=dof[None], loc=nb.theta[None],
+                              scale=np.sqrt(scale2)[None])
+    np.testing.assert_allclose(nb.axis_log_likelihood(x), expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.log(nb.class_prior) + expected.sum(axis=2),
+                               nb.joint_log_likelihood(x), rtol=1e-12)
+    p = nb.predict_proba(x)
+    np.testing.assert_allclose(p.sum(axis=1), 1.0, rtol=1e-12)
+
+
+def test_with_many_runs_the_student_t_tends_to_the_normal() -> None:
+    X, labels = training_set(10, n=4000)
+    x = training_set(11, n=50)[0]
+    t = fit_naive_bayes(X, labels, prior_runs=1.0, student_t=True).p_success(x)
+    normal = fit_naive_bayes(X, labels, prior_runs=1.0).p_success(x)
+    np.testing.assert_allclose(t, normal, atol=0.02)
+    # from 12 runs its tails are far heavier: 10 sd out, every feature, both classes
+    few = training_set(10, n=12)
+    t_few = fit_naive_bayes(*few, prior_runs=1.0, student_t=True)
+    normal_few = fit_naive_bayes(*few, prior_runs=1.0)
+    far = t_few.theta.mean(axis=0) + 10.0 * np.sqrt(t_few.var.max(axis=0))
+    assert (t_few.axis_log_likelihood(far) > normal_few.axis_log_likelihood(far) + 10.0).all()
+
+
+def test_one_outlying_feature_does_not_outvote_the_telling_one() -> None:
+    # 8 + 8 runs: feature 0 tells the classes apart (successes around 0, failures around
+    # 2); feature 1 is sensor noise, which the 8 successes happen to read within +-0.1
+    # and the failures within +-0.5. A good run right on the successes' mean with a
+    # noise reading of 0.8 is outvoted by that one feature under the plug-in normal,
+    # not under the Student-t predictive; a failure stays a failure under both.
+    labels = ["success"] * 8 + ["failure"] * 8
+    telling = np.r_[np.linspace(-0.5, 0.5, 8), 2.0 + np.linspace(-0.5, 0.5, 8)]
+    noise = np.r_[np.linspace(-0.1, 0.1, 8), np.linspace(-0.5, 0.5, 8)]
+    X = np.c_[telling, noise]
+    good, bad = np.array([[0.0, 0.8]]), np.array([[2.0, 0.0]])
+    normal = fit_naive_bayes(X, labels, prior_runs=1.0)
+    t = fit_naive_bayes(X, labels, prior_runs=1.0, student_t=True)
+    assert normal.p_success(good)[0] < 0.01 and t.p_success(good)[0] > 0.7
+    assert normal.p_success(bad)[0] < 0.01 and t.p_success(bad)[0] < 0.01
+
+
+def test_the_student_t_round_trips_and_an_older_dict_is_the_normal() -> None:
+    X, labels = training_set(13)
+    model = fit_naive_bayes(X, labels, prior_runs=1.0, student_t=True)
+    again = NaiveBayes.from_dict(json.loads(json.dumps(model.to_dict())))
+    assert again.student_t
+    np.testing.assert_array_equal(again.class_count, model.class_count)
+    np.testing.assert_array_equal(again.p_success(X), model.p_success(X))
+    older = model.to_dict()
+    del older["student_t"], older["class_count"]                      # an older mapcli
+    assert not NaiveBayes.from_dict(older).student_t
+    np.testing.assert_array_equal(NaiveBayes.from_dict(older).p_success(X),
+                                  fit_naive_bayes(X, labels, prior_runs=1.0).p_success(X))
+    for damaged in ({"class_count": None}, {"class_count": [3.0]},
+                    {"class_count": [0.0, 5.0]}):
+        with pytest.raises(ModelError, match="retrain the model"):
+            NaiveBayes.from_dict({**model.to_dict(), **damaged})
+    one = np.array([[0.0], [1.0], [1.2]])
+    with pytest.raises(FitError, match="two per class or a variance prior"):
+        fit_naive_bayes(one, ["failure", "success", "success"], student_t=True)
