@@ -61,7 +61,7 @@ def main(argv: list[str]) -> int:
                 # B's runs against A's demo: the MAP as trained
                 tested = featurize(replace(b, demo_path=a.demo_path), cache=args.cache)
                 for method in METHODS:
-                    p = _predictor(method, "demos")(_inputs(trained, method), trained.labels,
+                    p = _predictor(method)(_inputs(trained, method), trained.labels,
                                            _inputs(tested, method))
                     labels[method] += tested.labels
                     scores[method].append(np.asarray(p, dtype=float))

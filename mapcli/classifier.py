@@ -6,12 +6,10 @@ Each feature ``m_k`` is normal given the class ``c_l`` (failure or success)::
     p(c_l | m) ∝ p(c_l) prod_k p(m_k | c_l)                         (eq. 8)
 
 with maximum-likelihood means and, by default, maximum-likelihood variances (the
-seed's estimate); ``train`` estimates the variances with a prior and replaces the normal
-by its Student-t posterior predictive (below). Fitting uses scikit-learn's
-``GaussianNB`` (imported only inside :func:`fit_naive_bayes`: it costs about a second to
-import, and assessing a part runs in a fresh process); prediction is plain numpy in log
-space, so extreme feature values neither overflow nor give 0/0, and it matches
-``GaussianNB.predict_proba``.
+seed's estimate). Fitting uses scikit-learn's ``GaussianNB`` (imported only inside
+:func:`fit_naive_bayes`: it costs about a second to import, and assessing a part runs in
+a fresh process); prediction is plain numpy in log space, so extreme feature values
+neither overflow nor give 0/0, and it matches ``GaussianNB.predict_proba``.
 
 **The station's variances** (``prior_runs``, :data:`VARIANCE_PRIOR_RUNS`). A station
 trains on a few dozen runs, and a 5-fold split of a 20-run dataset leaves about 8 per
@@ -40,35 +38,6 @@ accuracy of ``nu = 8`` (states 94.8 against 94.6 %, loo 94.5 against 94.5 %, Bri
 against 23 of 300, loo 17 against 21; ``nu = 0``: 14 and 14) and false rejects 16
 against 33 of 330 for ``nu = 0``. Larger ``nu`` buys accuracy on runs of another demo
 (``demos``, 66.9 % at 1, 75.8 % at 8) with more escapes.
-
-**The station's class-conditionals** (``student_t``, :data:`STUDENT_T`). Eq. 7 with the
-estimated mean and variance plugged in treats them as known; from 8-20 runs per class
-they are not, and a normal's quadratic tails then let one feature that lands a few of
-its (estimated) standard deviations out outvote the seventeen others. ``train``
-therefore uses the posterior predictive of the same normal model: with a flat prior on
-``mu_kl`` and the variance prior above, a new run's feature given the class's ``n_l``
-training runs is Student-t::
-
-    dof_l     = n_l + nu - 1
-    s_kl^2    = (n_l var_ML_kl + nu var_pool_k) / dof_l * (1 + 1 / n_l)
-              = var_kl (n_l + nu) / dof_l (1 + 1 / n_l)
-    p(m_k | c_l, training runs) = t_dof_l(m_k | mu_kl, s_kl^2)
-
-(``var_kl`` the shrunk variance above, stored in :attr:`NaiveBayes.var`; the predictive
-scale and the degrees of freedom come from it, ``prior_runs`` and the class counts). It
-is the seed's model with its parameters integrated out rather than plugged in: still one
-distribution per feature and class, fitted on the labelled runs alone, and as the runs
-grow it tends to eq. 7 (``dof -> inf``, ``s^2 -> var``). ``paper`` keeps the plug-in
-normal with the seed's estimate (:func:`student_t_for`).
-
-Chosen on tuning seeds 1-3 (``benchmarks/research_classifier.py``), the prior kept at
-``nu = 1``: summed over the three seeds the held-out errors fell from 33 to 31 of 630
-(states), 35 to 29 (loo) and 357 to 277 of 1080 (demos), the Brier score fell on every
-seed and protocol (states 0.040 / 0.067 / 0.055 -> 0.037 / 0.058 / 0.053), and failed
-parts passed went from 17 to 21 of 300 (states), 17 to 19 (loo) and 38 to 9 of 540
-(demos): the heavier tails stop a good run from being failed on one feature, and they
-also weigh a failure's one telling feature less, which the click guard
-(:mod:`mapcli.reasons`) exists for.
 """
 
 from __future__ import annotations
@@ -88,12 +57,8 @@ CLASSES: tuple[str, ...] = ("failure", "success")
 VARIANCE_PRIOR_RUNS = 1.0
 """Pseudo-runs of the station's variance prior (module notes)."""
 
-STUDENT_T = True
-"""The station's class-conditionals are the Student-t posterior predictive (module notes)."""
-
 SEED_EXACT_KINDS: tuple[str, ...] = ("paper",)
-"""Feature kinds classified as the seed does: maximum-likelihood variances (no prior) and
-the plug-in normal of eq. 7."""
+"""Feature kinds classified with the seed's maximum-likelihood variances (no prior)."""
 
 
 def prior_runs_for(kind: str) -> float:
@@ -101,12 +66,6 @@ def prior_runs_for(kind: str) -> float:
     ``paper`` kind (kept exact for reproducing the seed), :data:`VARIANCE_PRIOR_RUNS`
     for the others."""
     return 0.0 if kind in SEED_EXACT_KINDS else VARIANCE_PRIOR_RUNS
-
-
-def student_t_for(kind: str) -> bool:
-    """Whether ``train`` classifies feature ``kind`` with the Student-t posterior
-    predictive (:data:`STUDENT_T`): not the seed's own ``paper`` kind."""
-    return STUDENT_T and kind not in SEED_EXACT_KINDS
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,10 +81,6 @@ class NaiveBayes:
             the prior of ``prior_runs`` pseudo-runs (module notes).
         var_smoothing: the smoothing fraction used when fitting.
         prior_runs: the variance prior's pseudo-runs; 0: maximum likelihood.
-        class_count: ndarray of shape (2,), the training runs per class; None: not
-            recorded (an older mapcli).
-        student_t: each feature given its class is the Student-t posterior predictive
-            (module notes) instead of the plug-in normal of eq. 7.
     """
 
     classes: tuple[str, ...]
@@ -134,22 +89,13 @@ class NaiveBayes:
     var: np.ndarray
     var_smoothing: float
     prior_runs: float = 0.0
-    class_count: np.ndarray | None = None
-    student_t: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("class_prior", "theta", "var", "class_count"):
-            if getattr(self, name) is None:
-                continue
+        for name in ("class_prior", "theta", "var"):
             array = np.array(getattr(self, name), dtype=float)
             array.setflags(write=False)
             object.__setattr__(self, name, array)
         object.__setattr__(self, "classes", tuple(self.classes))
-        if self.student_t and (self.class_count is None or self.class_count.shape
-                               != self.class_prior.shape
-                               or np.any(self.class_count + self.prior_runs <= 1.0)):
-            raise FitError("a Student-t predictive needs the runs per class, and at least "
-                           "two per class or a variance prior")
 
     @property
     def n_features(self) -> int:
@@ -157,8 +103,7 @@ class NaiveBayes:
         return int(self.theta.shape[1])
 
     def joint_log_likelihood(self, X: np.ndarray) -> np.ndarray:
-        """``ln p(c_l) + sum_k ln p(m_k | c_l)`` (eqs. 7-8, unnormalised; each term the
-        normal of eq. 7, or its Student-t predictive, :attr:`student_t`).
+        """``ln p(c_l) + sum_k ln N(m_k | mu_kl, sigma_kl^2)`` (eqs. 7-8, unnormalised).
 
         Args:
             X: ndarray of shape (n, n_features), or (n_features,) for one run.
@@ -170,8 +115,7 @@ class NaiveBayes:
         return np.log(self.class_prior) + log_norm.sum(axis=1) + quad.sum(axis=2)
 
     def axis_log_likelihood(self, X: np.ndarray) -> np.ndarray:
-        """``ln p(m_k | c_l)`` of each feature (eq. 7, or its Student-t predictive), per
-        class.
+        """``ln N(m_k | mu_kl, sigma_kl^2)`` of each feature (eq. 7), per class.
 
         Args:
             X: ndarray of shape (n, n_features), or (n_features,) for one run.
@@ -184,32 +128,12 @@ class NaiveBayes:
         return log_norm[None] + quad
 
     def _log_normal_terms(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The log density's normalising term (2, n_features) and its term in the run's
-        features (n, 2, n_features), kept apart so the joint sums each on its own:
-        ``-1/2 ln(2 pi sigma^2)`` and ``-1/2 z^2``, ``z = (m - mu) / sigma``, for the
-        normal; for the Student-t (module notes) ``ln G((dof + 1)/2) - ln G(dof/2) -
-        1/2 ln(dof pi s^2)`` and ``-(dof + 1)/2 ln(1 + z^2 / dof)``, ``z = (m - mu) / s``."""
+        """``-1/2 ln(2 pi sigma^2)`` (2, n_features) and ``-1/2 (m - mu)^2 / sigma^2``
+        (n, 2, n_features): kept apart so the joint sums each on its own."""
         X = self._check(X)
-        if not self.student_t:
-            log_norm = -0.5 * np.log(2.0 * math.pi * self.var)
-            quad = -0.5 * ((X[:, None, :] - self.theta[None, :, :]) ** 2 / self.var[None])
-            return log_norm, quad
-        dof, scale2 = self.predictive_dof_and_scale()
-        log_norm = (np.array([math.lgamma((d + 1.0) / 2.0) - math.lgamma(d / 2.0)
-                              for d in dof[:, 0]])[:, None]
-                    - 0.5 * np.log(dof * math.pi * scale2))
-        z2 = (X[:, None, :] - self.theta[None, :, :]) ** 2 / scale2[None]
-        quad = -0.5 * (dof[None] + 1.0) * np.log1p(z2 / dof[None])
+        log_norm = -0.5 * np.log(2.0 * math.pi * self.var)
+        quad = -0.5 * ((X[:, None, :] - self.theta[None, :, :]) ** 2 / self.var[None])
         return log_norm, quad
-
-    def predictive_dof_and_scale(self) -> tuple[np.ndarray, np.ndarray]:
-        """The Student-t predictive's degrees of freedom (2, 1) and squared scales
-        (2, n_features) (module notes); only with :attr:`student_t`."""
-        if self.class_count is None:
-            raise FitError("this classifier has no runs per class; retrain the model")
-        n = self.class_count[:, None]
-        dof = n + self.prior_runs - 1.0
-        return dof, self.var * (n + self.prior_runs) / dof * (1.0 + 1.0 / n)
 
     def predict_proba(self, X: np.ndarray) -> np.ndarray:
         """Posterior class probabilities ``p(c_l | m)`` (eq. 8).
@@ -244,15 +168,11 @@ class NaiveBayes:
             "var": [[float(v) for v in row] for row in self.var],
             "var_smoothing": float(self.var_smoothing),
             "prior_runs": float(self.prior_runs),
-            "class_count": (None if self.class_count is None
-                            else [float(v) for v in self.class_count]),
-            "student_t": bool(self.student_t),
         }
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> NaiveBayes:
-        """Inverse of :meth:`to_dict` (what an older mapcli did not write: no
-        ``prior_runs``: 0; no ``student_t``: the normal of eq. 7).
+        """Inverse of :meth:`to_dict` (no ``prior_runs``, as an older mapcli wrote: 0).
 
         Raises:
             ModelError: missing keys, wrong shapes or non-finite values.
@@ -263,11 +183,8 @@ class NaiveBayes:
                         theta=np.asarray(data["theta"], dtype=float),
                         var=np.asarray(data["var"], dtype=float),
                         var_smoothing=float(data["var_smoothing"]),
-                        prior_runs=float(data.get("prior_runs", 0.0)),
-                        class_count=(None if data.get("class_count") is None
-                                     else np.asarray(data["class_count"], dtype=float)),
-                        student_t=bool(data.get("student_t", False)))
-        except (KeyError, TypeError, ValueError, FitError) as error:
+                        prior_runs=float(data.get("prior_runs", 0.0)))
+        except (KeyError, TypeError, ValueError) as error:
             raise ModelError(f"the classifier parameters are damaged ({error!r}); "
                              "retrain the model") from None
         n_classes = len(model.classes)
@@ -277,11 +194,7 @@ class NaiveBayes:
                 or not all(np.all(np.isfinite(a)) for a in (model.class_prior, model.theta,
                                                            model.var))
                 or np.any(model.var <= 0.0) or np.any(model.class_prior <= 0.0)
-                or not math.isfinite(model.prior_runs) or model.prior_runs < 0.0
-                or (model.class_count is not None
-                    and (model.class_count.shape != (n_classes,)
-                         or not np.all(np.isfinite(model.class_count))
-                         or np.any(model.class_count < 1.0)))):
+                or not math.isfinite(model.prior_runs) or model.prior_runs < 0.0):
             raise ModelError("the classifier parameters are damaged (wrong classes, shapes "
                              "or values); retrain the model")
         return model
@@ -297,11 +210,9 @@ class NaiveBayes:
 
 
 def fit_naive_bayes(X: np.ndarray, labels: Sequence[str], *,
-                    var_smoothing: float = 1e-9, prior_runs: float = 0.0,
-                    student_t: bool = False) -> NaiveBayes:
+                    var_smoothing: float = 1e-9, prior_runs: float = 0.0) -> NaiveBayes:
     """Fit eq. 7: the means by maximum likelihood (scikit-learn's ``GaussianNB``), the
-    variances too, or with ``prior_runs`` > 0 towards the pooled ones; with
-    ``student_t``, classify by their Student-t predictive (module notes).
+    variances too, or with ``prior_runs`` > 0 towards the pooled ones (module notes).
 
     Args:
         X: ndarray of shape (n_runs, n_features), one feature vector per run.
@@ -310,9 +221,6 @@ def fit_naive_bayes(X: np.ndarray, labels: Sequence[str], *,
             variance, as in ``GaussianNB``.
         prior_runs: pseudo-runs of the variance prior, ``nu`` >= 0 (module notes); the
             station's is :func:`prior_runs_for` its kind.
-        student_t: the Student-t posterior predictive instead of the plug-in normal;
-            the station's is :func:`student_t_for` its kind. Needs two runs of each
-            class or ``prior_runs`` > 0.
 
     Returns:
         The fitted :class:`NaiveBayes`.
@@ -347,8 +255,7 @@ def fit_naive_bayes(X: np.ndarray, labels: Sequence[str], *,
     var = shrink_variances(gnb.var_[order], gnb.class_count_[order], prior_runs)
     return NaiveBayes(classes=CLASSES, class_prior=gnb.class_prior_[order],
                       theta=gnb.theta_[order], var=var,
-                      var_smoothing=float(var_smoothing), prior_runs=float(prior_runs),
-                      class_count=gnb.class_count_[order], student_t=student_t)
+                      var_smoothing=float(var_smoothing), prior_runs=float(prior_runs))
 
 
 def shrink_variances(var: np.ndarray, counts: np.ndarray, prior_runs: float) -> np.ndarray:

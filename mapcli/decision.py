@@ -168,7 +168,7 @@ def fit_station_classifier(features: Mapping[str, np.ndarray], labels: Sequence[
             depend on the training split (``band``: each split refits its band); other
             kinds are cross-validated on their features with Naive Bayes.
     """
-    from mapcli.classifier import fit_naive_bayes, prior_runs_for, student_t_for
+    from mapcli.classifier import fit_naive_bayes, prior_runs_for
 
     labels = list(labels)
     kinds = list(features)
@@ -181,8 +181,7 @@ def fit_station_classifier(features: Mapping[str, np.ndarray], labels: Sequence[
     loo = cross_validate(how[choice.kind][0], labels, None, how[choice.kind][1])
     threshold = 0.5 if max_escape is None else escape_threshold(loo, labels, max_escape)
     naive_bayes = fit_naive_bayes(np.asarray(features[choice.kind]), labels,
-                                  prior_runs=prior_runs_for(choice.kind),
-                                  student_t=student_t_for(choice.kind))
+                                  prior_runs=prior_runs_for(choice.kind))
     return StationClassifier(choice.kind, naive_bayes,
                              threshold, max_escape, choice, loo,
                              dict(Counter(labels)))

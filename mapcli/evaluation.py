@@ -76,15 +76,6 @@ PASS_FAIL_ONLY = frozenset({"envelope", "dtw_1nn"})
 """Methods that say pass/fail without a probability: no Brier score."""
 DEFAULT_FOLDS = 5
 
-TRIVIAL_NB: dict[str, tuple[float, bool]] = {
-    "states": (0.0, False), "loo": (0.0, False), "demos": (1.0, True)}
-"""The ``trivial`` baseline's Naive Bayes per protocol, as (variance prior pseudo-runs,
-Student-t predictive) (:mod:`mapcli.classifier`): a baseline is kept at its strongest,
-and on tuning seeds 1-3 (``benchmarks/research_classifier.py``) that is the seed's
-maximum-likelihood normal within a dataset (the station's settings scored lower on
-``states`` and ``loo`` on two seeds of three) and the station's Student-t across demos
-(64.2 / 64.2 / 65.6 % -> 75.0 / 71.4 / 77.8 %)."""
-
 # The seed's published accuracies (Table II: states / demos per dataset; Table III: loo).
 SEED_RESULTS: dict[str, dict[str, list[float]]] = {
     "square_snap_fit": {"states": [0.90, 0.80, 0.95], "demos": [0.75, 0.75, 1.00]},
@@ -383,7 +374,7 @@ def _inputs(data: FeaturizedDataset, method: str) -> np.ndarray:
                      hint=f"use {', '.join(method_names(FEATURE_KINDS, True))}")
 
 
-def _predictor(method: str, protocol: str) -> Predict:
+def _predictor(method: str) -> Predict:
     if method in PASS_FAIL_ONLY:
         return functools.partial(_baseline_predict, method)
     if method == "majority":
@@ -393,8 +384,10 @@ def _predictor(method: str, protocol: str) -> Predict:
     if method == "band":
         return band_predict  # the band refitted on each split's training successes
     if method == "trivial":
-        prior_runs, student_t = TRIVIAL_NB[protocol]
-        return functools.partial(nb_predict, prior_runs=prior_runs, student_t=student_t)
+        # the seed's maximum-likelihood Naive Bayes, not the station's variance prior:
+        # on the tuning seeds the prior lowered trivial's states and loo accuracy
+        # (benchmarks/research_classifier.py), and a baseline is kept at its strongest
+        return nb_predict
     return nb_predictor(method)  # a label-free feature kind, as train fits it
 
 
@@ -404,7 +397,7 @@ def held_out(data: FeaturizedDataset, method: str, protocol: str,
 
     ``protocol``: ``states`` (stratified ``folds``-fold) or ``loo`` (leave-one-out).
     """
-    x, predict = _inputs(data, method), _predictor(method, protocol)
+    x, predict = _inputs(data, method), _predictor(method)
     if protocol == "loo":
         return validation.cross_validate(x, data.labels, None, predict)
     return validation.cross_validate(x, data.labels, folds, predict, stratified=True)
@@ -435,7 +428,7 @@ def evaluate(data: Sequence[FeaturizedDataset], *, protocols: Sequence[str] = PR
                                              held_out(d, method, protocol, folds)))
                 if "demos" in protocols and others:
                     labels = [label for o in others for label in o.labels]
-                    p = _predictor(method, "demos")(_inputs(d, method), d.labels,
+                    p = _predictor(method)(_inputs(d, method), d.labels,
                                            np.concatenate([_inputs(o, method) for o in others]))
                     scores.append(_score(task, "demos", d.dataset.name, method, labels, p))
     return scores

@@ -173,7 +173,6 @@ class ClassifierEntry:
     pose_tf: str | None = None  # train --pose-tf: the TF chain the runs' pose came from
     wrench_rate_hz: float | None = None  # the training runs' median wrench rate (for `info`)
     variance_prior_runs: float | None = None  # classifier.prior_runs_for(kind); None: older
-    student_t: bool | None = None  # classifier.student_t_for(kind); None: older (normal)
 
     def to_dict(self) -> dict[str, Any]:
         data = self._to_dict()
@@ -183,8 +182,6 @@ class ClassifierEntry:
             data["wrench_rate_hz"] = self.wrench_rate_hz
         if self.variance_prior_runs is not None:
             data["variance_prior_runs"] = self.variance_prior_runs
-        if self.student_t is not None:
-            data["student_t"] = self.student_t
         return data
 
     def _to_dict(self) -> dict[str, Any]:
@@ -217,9 +214,7 @@ class ClassifierEntry:
                    wrench_rate_hz=(None if data.get("wrench_rate_hz") is None
                                    else float(data["wrench_rate_hz"])),
                    variance_prior_runs=(None if data.get("variance_prior_runs") is None
-                                        else float(data["variance_prior_runs"])),
-                   student_t=(None if data.get("student_t") is None
-                              else bool(data["student_t"])))
+                                        else float(data["variance_prior_runs"])))
 
 
 @dataclass(frozen=True)

@@ -397,8 +397,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
             trained=now, threshold=chosen.threshold, max_escape=max_escape,
             feature_choice=chosen.choice.to_dict(), pose_tf=pose_tf,
             wrench_rate_hz=None if trained_rate is None else trained_rate.median_hz,
-            variance_prior_runs=chosen.naive_bayes.prior_runs,
-            student_t=chosen.naive_bayes.student_t)
+            variance_prior_runs=chosen.naive_bayes.prior_runs)
         manifest = replace(snapshot.manifest, updated=now, classifier=classifier)
         write_model(directory, manifest, files)
     actual = np.array(labels) == SUCCESS

@@ -213,7 +213,6 @@ def model_info(console: Any, snapshot: Any, this_version: str = "") -> None:
                   f"successes + {c.n_failure} failures")
     console.print(f"  accuracy {c.loo_accuracy:.1%} leave-one-out")
     console.print(f"  variances {_variances_text(c.variance_prior_runs)}", markup=False)
-    console.print(f"  per class {_density_text(c.student_t)}", markup=False)
     if c.pose_tf:
         console.print(f"  pose     from TF {c.pose_tf} (train --pose-tf; assess reads logs so)")
     if c.wrench_rate_hz is not None:
@@ -235,15 +234,6 @@ def _variances_text(prior_runs: float | None) -> str:
         return "maximum likelihood (the seed's)"
     runs = "pseudo-run" if prior_runs == 1.0 else "pseudo-runs"
     return f"with a prior of {prior_runs:g} {runs} at the classes' pooled variance"
-
-
-def _density_text(student_t: bool | None) -> str:
-    """Each feature's density given a class (mapcli.classifier): the normal of eq. 7 with
-    the estimates plugged in, or its Student-t posterior predictive."""
-    if student_t:
-        return ("each feature Student-t, the posterior predictive of the normal (heavier "
-                "tails from few runs)")
-    return "each feature normal, the estimates plugged in (the seed's eq. 7)"
 
 
 # --- evaluate -------------------------------------------------------------------

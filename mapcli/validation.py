@@ -190,28 +190,24 @@ Predict = Callable[[np.ndarray, Sequence[str], np.ndarray], np.ndarray]
 
 
 def nb_predict(train_x: np.ndarray, train_y: Sequence[str], test_x: np.ndarray, *,
-               prior_runs: float = 0.0, student_t: bool = False) -> np.ndarray:
+               prior_runs: float = 0.0) -> np.ndarray:
     """p(success) of each row of ``test_x`` from Gaussian Naive Bayes (seed eqs. 7-8)
     fitted on the training rows, with a variance prior of ``prior_runs`` pseudo-runs
-    (0: the seed's maximum likelihood) and, with ``student_t``, the Student-t posterior
-    predictive for eq. 7's normal (:mod:`mapcli.classifier`); a single training class
-    (NB cannot be fitted) predicts that class. (m,)"""
+    (0: the seed's maximum likelihood; :mod:`mapcli.classifier`); a single training
+    class (NB cannot be fitted) predicts that class. (m,)"""
     if len(set(train_y)) < 2:
         return np.full(len(test_x), 1.0 if train_y[0] == SUCCESS else 0.0)
     from mapcli.classifier import fit_naive_bayes
 
-    return fit_naive_bayes(train_x, list(train_y), prior_runs=prior_runs,
-                           student_t=student_t).p_success(test_x)
+    return fit_naive_bayes(train_x, list(train_y), prior_runs=prior_runs).p_success(test_x)
 
 
 def nb_predictor(kind: str) -> Predict:
-    """:func:`nb_predict` as ``train`` fits feature ``kind``: with its variance prior and
-    class-conditionals (:func:`mapcli.classifier.prior_runs_for`,
-    :func:`mapcli.classifier.student_t_for`)."""
-    from mapcli.classifier import prior_runs_for, student_t_for
+    """:func:`nb_predict` as ``train`` fits feature ``kind``: with its variance prior
+    (:func:`mapcli.classifier.prior_runs_for`)."""
+    from mapcli.classifier import prior_runs_for
 
-    return functools.partial(nb_predict, prior_runs=prior_runs_for(kind),
-                             student_t=student_t_for(kind))
+    return functools.partial(nb_predict, prior_runs=prior_runs_for(kind))
 
 
 def folds(n: int, count: int | None) -> list[np.ndarray]:

@@ -30,7 +30,7 @@ from mapcli.labels import FAILURE, SUCCESS, read_labels
 from mapcli.model_store import dump_joblib, load_joblib, sha256_bytes
 from mapcli.reasons import judging_band
 from mapcli.station import load_assessor
-from mapcli.validation import nb_predictor
+from mapcli.validation import nb_predict
 
 N, AXES = 30, 3
 SAMPLES = 40
@@ -107,8 +107,7 @@ def test_band_predict_fits_the_band_on_the_training_successes_only():
     # leave-one-success-out rule
     test = stack(r[:1] + 0.1, v[:1])
     rows = training_band_features(r, v, labels)
-    expected = nb_predictor("band")(rows, labels,
-                                    band_features(fit_band(r[:3]), r[0] + 0.1, v[0])[None])
+    expected = nb_predict(rows, labels, band_features(fit_band(r[:3]), r[0] + 0.1, v[0])[None])
     assert band_predict(x, labels, test) == pytest.approx(expected, rel=1e-12)
 
 

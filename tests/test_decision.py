@@ -175,7 +175,6 @@ def test_train_reports_its_choice_and_info_shows_it(toy_model, trained, tmp_path
     assert _assess(model, root / "rep_02.mcap")["feature_kind"] == "paper"
     shown = run_mapcli("info", model)
     assert "variances maximum likelihood (the seed's)" in shown.stdout   # paper: the seed's
-    assert "per class each feature normal, the estimates plugged in" in shown.stdout
 
 
 def test_train_records_its_variance_prior_and_info_shows_it(trained):
@@ -192,12 +191,8 @@ def test_train_records_its_variance_prior_and_info_shows_it(trained):
     assert ClassifierEntry.from_dict(older).variance_prior_runs is None
     stored = load((model / entry.file).read_bytes())
     assert NaiveBayes.from_dict(stored["naive_bayes"]).prior_runs == VARIANCE_PRIOR_RUNS
-    assert entry.student_t is True and NaiveBayes.from_dict(stored["naive_bayes"]).student_t
-    assert ClassifierEntry.from_dict({k: v for k, v in entry.to_dict().items()
-                                      if k != "student_t"}).student_t is None
     shown = run_mapcli("info", model)
     assert f"with a prior of {VARIANCE_PRIOR_RUNS:g} pseudo-run" in shown.stdout
-    assert "per class each feature Student-t, the posterior predictive" in shown.stdout
 
 
 
@@ -211,12 +206,10 @@ def test_info_says_a_classifier_of_an_older_mapcli_has_the_seeds_variances(train
     shutil.copytree(trained[0], model)
     manifest = json.loads((model / "manifest.json").read_text())
     del manifest["classifier"]["variance_prior_runs"]          # as an older mapcli wrote it
-    del manifest["classifier"]["student_t"]
     (model / "manifest.json").write_text(json.dumps(manifest))
     shown = run_mapcli("info", model)
     assert shown.returncode == 0, shown.stderr
     assert "variances maximum likelihood (the seed's; trained by an older mapcli" in shown.stdout
-    assert "per class each feature normal, the estimates plugged in" in shown.stdout
 
 
 def test_a_run_outside_both_classes_is_flagged_on_its_farthest_axis() -> None:
