@@ -388,6 +388,8 @@ def train(
         sys.stdout.write(tables.train_line(summary) + "\n")
     else:
         tables.train_summary(_console(), summary)
+    for warning in summary.warnings:
+        _info(f"Warning: {labels or summary.model_dir}: {warning}")
     if report is not None:
         try:
             from mapcli.pictures import draw_training, training_set

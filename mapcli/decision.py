@@ -16,6 +16,10 @@ runs (never from the runs it is later judged on):
   held-out escape rate (failures passed / failures) is at most RATE, so the station
   gives up as few good parts as that escape rate allows.
 
+:func:`held_out_warnings` says, after ``train``, when those held-out predictions show
+the model cannot be trusted on one class (it passes many of the failed runs, or fails
+many of the good ones), or when a class has too few runs for them to show anything.
+
 Platt scaling of the Naive Bayes log-odds was measured the same way and is not
 used: fitted inside each training split it moved the pass line the wrong way
 (states 84.3 -> 80.5 %, escape rate 19 -> 36 %), and its slope-only form raised the
@@ -65,6 +69,46 @@ def escape_threshold(p_success: np.ndarray, labels: Sequence[str], max_escape: f
     if len(above):
         return 0.5 * (highest_blocked + float(above.min()))
     return float(np.nextafter(highest_blocked, np.inf))
+
+
+WRONG_SHARE_WARNING = 0.25
+"""``train`` warns when leave-one-out gets more than this share of a class wrong."""
+
+FEW_RUNS_WARNING = 5
+"""``train`` warns when a class has fewer training runs than this."""
+
+
+def held_out_warnings(p_success: np.ndarray, labels: Sequence[str], threshold: float
+                      ) -> tuple[str, ...]:
+    """What ``train``'s held-out predictions say the operator must know, one sentence
+    each: more than :data:`WRONG_SHARE_WARNING` of the failed runs passed (or of the good
+    runs failed) at the pass line ``threshold``, and a class with fewer than
+    :data:`FEW_RUNS_WARNING` runs (with the 95 % interval of its held-out error rate).
+
+    Args:
+        p_success: (n,) held-out (leave-one-out) p(success).
+        labels: (n,) ``"success"`` / ``"failure"``.
+    """
+    p = np.asarray(p_success, dtype=float)
+    good = np.array([label == SUCCESS for label in labels], dtype=bool)
+    passed = p >= threshold
+    warnings = []
+    for cls, runs, wrong, what, fix in (
+            ("failed", ~good, passed & ~good, "passed",
+             "parts failing like them would pass; label more failed runs, of each way the "
+             "station's parts fail, and train again, or set the pass line with --max-escape"),
+            ("good", good, ~passed & good, "failed",
+             "good parts like them would be failed; label more good runs, across the "
+             "station's normal variation, and train again")):
+        n, k = int(runs.sum()), int(wrong.sum())
+        if n and k / n > WRONG_SHARE_WARNING:
+            warnings.append(f"leave-one-out {what} {k} of {n} {cls} runs: {fix}")
+        elif 0 < n < FEW_RUNS_WARNING:
+            _, high = wilson_interval(k, n)
+            warnings.append(f"only {n} {cls} runs: leave-one-out {what} {k} of them, which "
+                            f"says little (95 % interval up to {high:.0%}); label at least "
+                            f"{FEW_RUNS_WARNING} runs of each class")
+    return tuple(warnings)
 
 
 @dataclass(frozen=True)

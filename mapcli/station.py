@@ -37,6 +37,7 @@ from mapcli.decision import (
     KindChoice,
     TrainingRate,
     click_text,
+    held_out_warnings,
     odd_rates,
     rate_differs,
     rate_text,
@@ -287,6 +288,7 @@ class TrainSummary:
     choice: KindChoice | None = None  # the candidates' CV accuracies, the kind kept
     loo_reliability: tuple[ReliabilityBin, ...] = ()  # leave-one-out p against the labels
     loo_brier: float = float("nan")   # the Brier score of the leave-one-out p
+    warnings: tuple[str, ...] = ()    # decision.held_out_warnings: what the operator must know
 
 
 def _display_path(path: Path) -> str:
@@ -413,6 +415,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
         elapsed_s=time.perf_counter() - started, axes=axes,
         loo_reliability=reliability(labels, loo),
         loo_brier=verdict_stats(labels, loo).brier,
+        warnings=held_out_warnings(loo, labels, chosen.threshold),
     )
 
 

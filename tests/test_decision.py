@@ -304,3 +304,63 @@ def test_train_prints_the_reliability_of_its_leave_one_out_p(trained):
     shares = [float(v) for v in re.findall(r"-> (\d+)%", line)]
     assert all(0.0 <= v <= 100.0 for v in shares)
     assert re.search(r"Brier \d\.\d{3}$", line)
+
+
+# --- what train's held-out predictions warn about ----------------------------------------
+
+
+def test_held_out_warnings_name_the_class_the_model_cannot_be_trusted_on() -> None:
+    from mapcli.decision import held_out_warnings
+
+    labels = ["success"] * 8 + ["failure"] * 8
+    right = np.r_[np.full(8, 0.9), np.full(8, 0.1)]
+    assert held_out_warnings(right, labels, 0.5) == ()
+    two_escape = right.copy()
+    two_escape[8:10] = 0.7                   # 2 of 8 failures pass: a quarter, no warning
+    assert held_out_warnings(two_escape, labels, 0.5) == ()
+    three_escape = right.copy()
+    three_escape[8:11] = 0.7                 # 3 of 8: more than a quarter
+    (warning,) = held_out_warnings(three_escape, labels, 0.5)
+    assert warning.startswith("leave-one-out passed 3 of 8 failed runs: parts failing like")
+    assert "--max-escape" in warning
+    assert held_out_warnings(three_escape, labels, 0.75) == ()   # a stricter pass line
+    rejects = right.copy()
+    rejects[:3] = 0.2
+    (warning,) = held_out_warnings(rejects, labels, 0.5)
+    assert warning.startswith("leave-one-out failed 3 of 8 good runs: good parts like them")
+
+
+def test_held_out_warnings_say_when_a_class_is_too_small_to_judge() -> None:
+    from mapcli.decision import FEW_RUNS_WARNING, held_out_warnings
+
+    labels = ["success"] * 10 + ["failure"] * 3
+    p = np.r_[np.full(10, 0.9), np.full(3, 0.1)]           # every run right
+    (warning,) = held_out_warnings(p, labels, 0.5)
+    assert warning == ("only 3 failed runs: leave-one-out passed 0 of them, which says "
+                       "little (95 % interval up to 56%); label at least "
+                       f"{FEW_RUNS_WARNING} runs of each class")
+    labels = ["success"] * 10 + ["failure"] * FEW_RUNS_WARNING
+    p = np.r_[np.full(10, 0.9), np.full(FEW_RUNS_WARNING, 0.1)]
+    assert held_out_warnings(p, labels, 0.5) == ()
+
+
+def test_train_warns_on_stderr_when_it_has_too_few_failed_runs(toy_model, trained, tmp_path):
+    import shutil
+
+    from helpers.cli import run_mapcli
+
+    root, _ = toy_model
+    assert "Warning" not in trained[1].stderr              # 6 + 6 runs, every one right
+    rows = (root / "labels.csv").read_text().splitlines()[1:]
+    successes = [r for r in rows if r.endswith(",success")]
+    failures = [r for r in rows if r.endswith(",failure")][:3]
+    labels = tmp_path / "few.csv"
+    labels.write_text("log,label\n" + "".join(
+        f"{root / r.split(',')[0]},{r.split(',')[1]}\n" for r in successes + failures))
+    model = tmp_path / "model"
+    shutil.copytree(trained[0], model)
+    done = run_mapcli("train", labels, "-m", model)
+    assert done.returncode == 0, done.stderr               # it trains, and says so
+    warnings = [line for line in done.stderr.splitlines() if line.startswith("Warning:")]
+    assert len(warnings) == 1 and str(labels) in warnings[0], done.stderr
+    assert "3 failed runs" in warnings[0] or "of 3 failed runs" in warnings[0]
