@@ -75,7 +75,11 @@ WRONG_SHARE_WARNING = 0.25
 """``train`` warns when leave-one-out gets more than this share of a class wrong."""
 
 FEW_RUNS_WARNING = 5
-"""``train`` warns when a class has fewer training runs than this."""
+"""``train`` warns when a class has fewer training runs than this. A rule of thumb, not
+tuned; for scale, with every success and only 4 failures a dataset the tuning seeds'
+held-out (states) escape rates were 2, 7 and 5 of 42 failed runs, and with 2 failures
+a dataset (seed 3) 8 of 22 (``benchmarks/research_student_t.py DIR --cache CACHE
+--failures K``, the ``normal`` rows)."""
 
 
 def held_out_warnings(p_success: np.ndarray, labels: Sequence[str], threshold: float

@@ -173,6 +173,7 @@ class ClassifierEntry:
     pose_tf: str | None = None  # train --pose-tf: the TF chain the runs' pose came from
     wrench_rate_hz: float | None = None  # the training runs' median wrench rate (for `info`)
     variance_prior_runs: float | None = None  # classifier.prior_runs_for(kind); None: older
+    click_guard: Mapping[str, Any] | None = None  # reasons.click_guard_summary(); None: no guard
 
     def to_dict(self) -> dict[str, Any]:
         data = self._to_dict()
@@ -182,6 +183,8 @@ class ClassifierEntry:
             data["wrench_rate_hz"] = self.wrench_rate_hz
         if self.variance_prior_runs is not None:
             data["variance_prior_runs"] = self.variance_prior_runs
+        if self.click_guard is not None:
+            data["click_guard"] = dict(self.click_guard)
         return data
 
     def _to_dict(self) -> dict[str, Any]:
@@ -214,7 +217,9 @@ class ClassifierEntry:
                    wrench_rate_hz=(None if data.get("wrench_rate_hz") is None
                                    else float(data["wrench_rate_hz"])),
                    variance_prior_runs=(None if data.get("variance_prior_runs") is None
-                                        else float(data["variance_prior_runs"])))
+                                        else float(data["variance_prior_runs"])),
+                   click_guard=(dict(data["click_guard"]) if isinstance(
+                       data.get("click_guard"), dict) else None))
 
 
 @dataclass(frozen=True)

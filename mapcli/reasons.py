@@ -446,9 +446,7 @@ def find_transient_reasons(good: TransientRange, transients: np.ndarray, *,
     if values.shape != good.lo.shape:
         raise FitError(f"transients of shape {values.shape} cannot be judged against a range "
                        f"of shape {good.lo.shape}; retrain against this demo")
-    tiny = 1e-12  # a range touching 0 has an infinite log width: nothing is below it
-    lo, hi = np.maximum(good.lo, tiny), np.maximum(good.hi, tiny)
-    factor = np.maximum((hi / lo) ** margin, min_factor)
+    lo, hi, factor = _range_factors(good, margin, min_factor)
     reasons: list[TransientReason] = []
     for c, change in enumerate(CHANGES):
         for k, axis in enumerate(good.axes):
@@ -465,6 +463,42 @@ def find_transient_reasons(good: TransientRange, transients: np.ndarray, *,
                                            float(severity)))
     order = sorted(range(len(reasons)), key=lambda i: (-reasons[i].severity, i))
     return tuple(reasons[i] for i in order)
+
+
+def _range_factors(good: TransientRange, margin: float, min_factor: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The range's ends and the factor beyond them that counts (2, n_axes) each."""
+    tiny = 1e-12  # a range touching 0 has an infinite log width: nothing is below it
+    lo, hi = np.maximum(good.lo, tiny), np.maximum(good.hi, tiny)
+    return lo, hi, np.maximum((hi / lo) ** margin, min_factor)
+
+
+def click_limits(good: TransientRange) -> np.ndarray | None:
+    """The click guard's line (:func:`weak_click`): a run whose rise (row 0) or drop
+    (row 1) on an axis is below this is failed for review, (2, n_axes) in the range's
+    units; None when the range is of fewer than :data:`TRANSIENT_MIN_GOOD` successes
+    (no guard)."""
+    if good.n_success < TRANSIENT_MIN_GOOD:
+        return None
+    lo, _, factor = _range_factors(good, CLICK_GUARD_MARGIN, TRANSIENT_MIN_FACTOR)
+    return lo / factor
+
+
+def click_guard_summary(good: TransientRange, demo: str) -> dict[str, Any] | None:
+    """What ``mapcli info`` shows of the click guard, for the manifest (plain JSON): per
+    axis and change the line below which a run is failed for review and the good runs'
+    range, in N or N·m for ``demo``; None without a guard (:func:`click_limits`).
+
+    Args:
+        good: the range in newtons (:meth:`TransientRange.in_units_of` ``demo``'s).
+    """
+    limits = click_limits(good)
+    if limits is None or good.relative:
+        return None
+    return {"demo": demo, "n_success": int(good.n_success), "axes": list(good.axes),
+            **{f"{change}_{what}": [float(v) for v in values[c]]
+               for c, change in enumerate(CHANGES)
+               for what, values in (("below", limits), ("lo", good.lo), ("hi", good.hi))}}
 
 
 def ordered(spans: tuple[SpanReason, ...], transients: tuple[TransientReason, ...] = ()

@@ -92,6 +92,7 @@ from mapcli.reasons import (
     SpanReason,
     TransientRange,
     TransientReason,
+    click_guard_summary,
     find_reasons,
     find_transient_reasons,
     judging_band,
@@ -384,6 +385,8 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
         good_clicks = _transient_range(clicks, axes)
         if good_clicks is not None:
             classifier_payload["transients"] = good_clicks.to_dict()
+        guard_clicks = (_clicks_for(demos[demo], good_clicks)
+                        if good_clicks is not None and demo in demos else None)
         trained_rate = training_rate(rates)
         if trained_rate is not None:
             classifier_payload["wrench_rate"] = trained_rate.to_dict()
@@ -399,7 +402,9 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
             trained=now, threshold=chosen.threshold, max_escape=max_escape,
             feature_choice=chosen.choice.to_dict(), pose_tf=pose_tf,
             wrench_rate_hz=None if trained_rate is None else trained_rate.median_hz,
-            variance_prior_runs=chosen.naive_bayes.prior_runs)
+            variance_prior_runs=chosen.naive_bayes.prior_runs,
+            click_guard=(None if guard_clicks is None
+                         else click_guard_summary(guard_clicks, demo)))
         manifest = replace(snapshot.manifest, updated=now, classifier=classifier)
         write_model(directory, manifest, files)
     actual = np.array(labels) == SUCCESS

@@ -213,6 +213,8 @@ def model_info(console: Any, snapshot: Any, this_version: str = "") -> None:
                   f"successes + {c.n_failure} failures")
     console.print(f"  accuracy {c.loo_accuracy:.1%} leave-one-out")
     console.print(f"  variances {_variances_text(c.variance_prior_runs)}", markup=False)
+    for line in click_guard_lines(c.click_guard):
+        console.print(f"  {line}", markup=False)
     if c.pose_tf:
         console.print(f"  pose     from TF {c.pose_tf} (train --pose-tf; assess reads logs so)")
     if c.wrench_rate_hz is not None:
@@ -223,6 +225,29 @@ def model_info(console: Any, snapshot: Any, this_version: str = "") -> None:
                       "the transient features)", markup=False)
     console.print(f"  trained  {c.trained} against "
                   f"{', '.join(sorted(trained_against)) or '-'}")
+
+
+def click_guard_lines(guard: Any) -> list[str]:
+    """The click guard as ``info`` shows it (reasons.click_guard_summary's dict; None: a
+    model without one)::
+
+        clicks   a run is failed for review below these (N, N·m; good runs' range; 10
+                 successes, demo default):
+          rises  fx 0.21 (0.5-0.9), ...
+    """
+    if not guard:
+        return []
+    from mapcli.reasons import CHANGES
+
+    lines = [f"clicks   a run is failed for review below these (N, N·m; the good runs' "
+             f"range; {guard['n_success']} successes, against demo {guard['demo']}):"]
+    for change in CHANGES:
+        cells = ", ".join(
+            f"{axis} {below:.3g} ({lo:.3g}-{hi:.3g})" for axis, below, lo, hi in zip(
+                guard["axes"], guard[f"{change}_below"], guard[f"{change}_lo"],
+                guard[f"{change}_hi"], strict=True))
+        lines.append(f"  {change}s {cells}")
+    return lines
 
 
 def _variances_text(prior_runs: float | None) -> str:

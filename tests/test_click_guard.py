@@ -24,6 +24,8 @@ from mapcli.reasons import (
     TRANSIENT_MIN_GOOD,
     TransientRange,
     TransientReason,
+    click_guard_summary,
+    click_limits,
     transient_range,
     weak_click,
 )
@@ -63,6 +65,30 @@ def test_only_a_click_weaker_than_the_margin_allows_is_guarded() -> None:
     tight = _range(1.0, 1.0)                                        # a range of equal runs
     assert weak_click(tight, np.array([[1 / 1.09], [1.0]])) is None
     assert weak_click(tight, np.array([[1 / 1.11], [1.0]])) is not None
+
+
+def test_the_line_info_shows_is_the_line_the_guard_applies() -> None:
+    rng = np.random.default_rng(3)
+    values = rng.uniform(0.5, 3.0, (9, 2, 3))
+    good = transient_range(values, ("fx", "fz", "tz"))
+    limits = click_limits(good)
+    assert limits is not None and limits.shape == (2, 3)
+    for c in range(2):
+        for k in range(3):
+            run = values.max(axis=0).copy()                     # sharp everywhere
+            run[c, k] = limits[c, k] * 1.001
+            assert weak_click(good, run) is None
+            run[c, k] = limits[c, k] * 0.999
+            found = weak_click(good, run)
+            assert found is not None and (found.change, found.axis) == (
+                ("rise", "drop")[c], good.axes[k])
+    summary = click_guard_summary(good, "default")
+    assert summary is not None and summary["n_success"] == 9
+    np.testing.assert_allclose(summary["drop_below"], limits[1], rtol=1e-15)
+    np.testing.assert_allclose(summary["rise_lo"], values.min(axis=0)[0], rtol=1e-15)
+    json.dumps(summary)                                          # plain JSON, for the manifest
+    assert click_limits(_range(1.0, 2.0, TRANSIENT_MIN_GOOD - 1)) is None     # no guard
+    assert click_guard_summary(_range(1.0, 2.0, TRANSIENT_MIN_GOOD - 1), "d") is None
 
 
 def test_a_relative_range_is_scaled_by_the_demo_and_round_trips() -> None:
@@ -219,3 +245,30 @@ def test_a_demo_file_without_clicks_keeps_the_range_in_newtons(station: dict[str
     assert np.allclose(assessor.transient_range.lo, load_assessor(
         station["model"]).transient_range.lo, rtol=1e-9)    # the same good runs, in newtons
     assert assessor.weak_click(prepare_run(station["faint"], assessor.demo)) is not None
+
+
+def test_info_shows_the_click_guard_assess_applies(station: dict[str, Path]) -> None:
+    from mapcli.model_store import read_model
+
+    guard = read_model(station["model"]).manifest.classifier.click_guard
+    assert guard is not None and guard["demo"] == "default" and guard["n_success"] == 8
+    done = run_mapcli("assess", "-m", station["model"], "--json", "--threshold", "0",
+                      station["faint"])                      # the guard alone decides
+    assert done.returncode == 1, done.stderr
+    result = json.loads(done.stdout.splitlines()[0])
+    assert result["verdict"] == "fail" and "failed for review" in result["review"]
+    quoted = next(r for r in result["reasons"] if r["kind"] == "transient"
+                  and r["direction"] == "below" and r["axis"] == "fz")
+    k, change = guard["axes"].index("fz"), quoted["change"]
+    # the good runs' range info shows is the one assess quotes, and the faint click is
+    # below info's line
+    assert guard[f"{change}_lo"][k] == pytest.approx(quoted["good_min"], rel=1e-3)
+    assert guard[f"{change}_hi"][k] == pytest.approx(quoted["good_max"], rel=1e-3)
+    assert quoted["value"] < guard[f"{change}_below"][k] < guard[f"{change}_lo"][k]
+    shown = run_mapcli("info", station["model"])
+    assert shown.returncode == 0, shown.stderr
+    assert "clicks   a run is failed for review below these" in shown.stdout
+    line = next(line for line in shown.stdout.splitlines()
+                if line.strip().startswith(f"{change}s"))
+    below, lo = guard[f"{change}_below"][k], guard[f"{change}_lo"][k]
+    assert f"fz {below:.3g} ({lo:.3g}-" in line
