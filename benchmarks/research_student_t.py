@@ -51,12 +51,19 @@ def _fit_keeping_counts(X: np.ndarray, labels: Any, **kw: Any) -> classifier.Nai
     return model
 
 
+COMMON_DOF = False
+"""Both classes' tails at the smaller class's degrees of freedom (the ``common dof``
+variant: a run unlike both classes is then not decided by which has more runs)."""
+
+
 def _student_terms(self: classifier.NaiveBayes, X: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray]:
     """The Student-t predictive's log density terms, as ``_log_normal_terms`` splits them."""
     X = self._check(X)
     n = self._counts[:, None]                                   # type: ignore[attr-defined]
     dof = np.maximum(n + self.prior_runs - 1.0, 1.0)
+    if COMMON_DOF:
+        dof = np.full_like(dof, dof.min())
     scale2 = self.var * (n + self.prior_runs) / dof * (1.0 + 1.0 / n)
     log_norm = (np.array([math.lgamma((d + 1.0) / 2.0) - math.lgamma(d / 2.0)
                           for d in dof[:, 0]])[:, None] - 0.5 * np.log(dof * math.pi * scale2))
@@ -65,11 +72,13 @@ def _student_terms(self: classifier.NaiveBayes, X: np.ndarray
 
 
 @contextlib.contextmanager
-def student_t(on: bool) -> Iterator[None]:
+def student_t(on: bool, common_dof: bool = False) -> Iterator[None]:
     """The station's Naive Bayes (and ``trivial``'s, at the station's prior) with the
-    Student-t predictive, or the shipped normal."""
+    Student-t predictive (``common_dof``: :data:`COMMON_DOF`), or the shipped normal."""
+    global COMMON_DOF
     shipped = evaluation.nb_predict
     try:
+        COMMON_DOF = common_dof
         if on:
             classifier.fit_naive_bayes = _fit_keeping_counts
             classifier.NaiveBayes._log_normal_terms = _student_terms   # type: ignore[method-assign]
@@ -77,6 +86,7 @@ def student_t(on: bool) -> Iterator[None]:
             validation.nb_predict, prior_runs=classifier.VARIANCE_PRIOR_RUNS)
         yield
     finally:
+        COMMON_DOF = False
         classifier.fit_naive_bayes = _FIT
         classifier.NaiveBayes._log_normal_terms = _TERMS               # type: ignore[method-assign]
         evaluation.nb_predict = shipped
@@ -112,8 +122,9 @@ def main(argv: list[str]) -> int:
     failures = sum(d.labels.count("failure") for d in data)
     print(f"{args.root}: {len(data)} datasets, {runs} runs ({failures} failures), pooled; "
           f"nu = {classifier.VARIANCE_PRIOR_RUNS:g}", flush=True)
-    for name, on in (("normal (shipped)", False), ("Student-t", True)):
-        with student_t(on):
+    for name, on, common in (("normal (shipped)", False, False), ("Student-t", True, False),
+                             ("t, common dof", True, True)):
+        with student_t(on, common):
             summaries = summarize(evaluate(data, methods=(STATION, "trivial")))
         for s in summaries:
             print(pooled_line(f"{name:16s} {s.method:8s}", s), flush=True)
