@@ -151,7 +151,8 @@ def test_ingest_then_align_gives_the_demo_steps(toy_dataset):
 def test_assess_with_the_default_kind_fits_no_gp_and_imports_no_scipy() -> None:
     """The shipped model's kind (the default, ``transient``) follows the demo's GPs along the
     run: a fresh `mapcli assess` fits nothing, so it imports neither scipy nor scikit-learn
-    (0.3 s and more of a station's per-part latency, docs/performance.md section 3)."""
+    (0.3 s and more of a station's per-part latency, docs/performance.md section 3), nor
+    numpy.ma (np.median's) or google.protobuf for a ROS 2 log (about 15 and 5 ms)."""
     import subprocess
     import sys
     from pathlib import Path
@@ -171,7 +172,8 @@ def test_assess_with_the_default_kind_fits_no_gp_and_imports_no_scipy() -> None:
         "            'sample_logs/screwing/dataset1/rep_01.mcap']\n"
         "try:\n    main()\nexcept SystemExit as exc:\n    code = exc.code\n"
         "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'sklearn', "
-        "'matplotlib', 'pydantic', 'joblib'} | {m for m in sys.modules if m == 'numpy.ma'})\n"
+        "'matplotlib', 'pydantic', 'joblib'} | {m for m in sys.modules\n"
+        "                                     if m in ('numpy.ma', 'google.protobuf')})\n"
         "print('RESULT', code, len(fits), ','.join(heavy) or '-')\n"
     )
     out = subprocess.run([sys.executable, "-c", code], cwd=repo, capture_output=True,

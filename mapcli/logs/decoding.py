@@ -21,15 +21,20 @@ from typing import Any
 
 from mcap.records import Schema
 
-from mapcli.logs import cdr, protobuf
+from mapcli.logs import cdr
 from mapcli.logs.shapes import Path_, Shape
 
 Decoder = Callable[[bytes], Any]
 Getter = Callable[[Any], tuple[float, ...]]
 StampGetter = Callable[[Any], int]
 
+PROTOBUF = "protobuf"
+"""Protobuf's message and schema encoding (:data:`mapcli.logs.protobuf.ENCODING`); that
+module, and google.protobuf with it, is imported only for a log that has such a channel
+(about 5 ms of a fresh process)."""
+
 #: (message encoding, schema encoding) pairs with a decoder; JSON needs no schema.
-DECODABLE = {("cdr", "ros2msg"), ("ros1", "ros1msg"), (protobuf.ENCODING, protobuf.ENCODING)}
+DECODABLE = {("cdr", "ros2msg"), ("ros1", "ros1msg"), (PROTOBUF, PROTOBUF)}
 
 
 class DecoderUnavailable(Exception):
@@ -134,9 +139,10 @@ def ros1(message_encoding: str, schema: Schema | None, shape: Shape) -> ChannelD
 def protobuf_(message_encoding: str, schema: Schema | None, shape: Shape
               ) -> ChannelDecoder | None:
     """Protobuf with a ``FileDescriptorSet`` schema, through ``mcap_protobuf``."""
-    if (message_encoding != protobuf.ENCODING or schema is None
-            or schema.encoding != protobuf.ENCODING):
+    if message_encoding != PROTOBUF or schema is None or schema.encoding != PROTOBUF:
         return None
+    from mapcli.logs import protobuf
+
     try:
         decode = protobuf.message_decoder(schema.name, schema.data)
         message = protobuf.descriptor_of(schema.name, schema.data)
