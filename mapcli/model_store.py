@@ -37,6 +37,7 @@ import fcntl
 import glob
 import hashlib
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -218,8 +219,33 @@ class ClassifierEntry:
                                    else float(data["wrench_rate_hz"])),
                    variance_prior_runs=(None if data.get("variance_prior_runs") is None
                                         else float(data["variance_prior_runs"])),
-                   click_guard=(dict(data["click_guard"]) if isinstance(
-                       data.get("click_guard"), dict) else None))
+                   click_guard=_click_guard(data.get("click_guard")))
+
+
+_CLICK_GUARD_LISTS = tuple(f"{change}_{what}" for change in ("rise", "drop")
+                           for what in ("below", "lo", "hi"))
+
+
+def _click_guard(data: Any) -> dict[str, Any] | None:
+    """The manifest's ``click_guard`` (mapcli.reasons.click_guard_summary), checked: one
+    finite number per axis in each list. None: no guard (or a manifest from before).
+
+    Raises:
+        ValueError: a malformed entry.
+    """
+    if data is None:
+        return None
+    if (not isinstance(data, dict) or not isinstance(data.get("demo"), str)
+            or not isinstance(data.get("n_success"), int)
+            or not isinstance(data.get("axes"), list)
+            or not all(isinstance(a, str) for a in data["axes"])):
+        raise ValueError("click_guard is malformed")
+    for key in _CLICK_GUARD_LISTS:
+        values = data.get(key)
+        if (not isinstance(values, list) or len(values) != len(data["axes"])
+                or not all(isinstance(v, int | float) and math.isfinite(v) for v in values)):
+            raise ValueError(f"click_guard {key} is malformed")
+    return dict(data)
 
 
 @dataclass(frozen=True)

@@ -272,3 +272,20 @@ def test_info_shows_the_click_guard_assess_applies(station: dict[str, Path]) -> 
                 if line.strip().startswith(f"{change}s"))
     below, lo = guard[f"{change}_below"][k], guard[f"{change}_lo"][k]
     assert f"fz {below:.3g} ({lo:.3g}-" in line
+
+
+def test_a_damaged_click_guard_in_the_manifest_is_a_clear_error(
+        station: dict[str, Path], tmp_path: Path) -> None:
+    model = tmp_path / "model"
+    shutil.copytree(station["model"], model)
+    manifest = json.loads((model / "manifest.json").read_text())
+    manifest["classifier"]["click_guard"]["drop_below"] = ["x"]
+    (model / "manifest.json").write_text(json.dumps(manifest))
+    shown = run_mapcli("info", model)
+    assert shown.returncode == 2 and "Traceback" not in shown.stderr
+    (line,) = shown.stderr.strip().splitlines()
+    assert "manifest.json has a malformed entry (click_guard drop_below is malformed)" in line
+    del manifest["classifier"]["click_guard"]                  # a model from before: none
+    (model / "manifest.json").write_text(json.dumps(manifest))
+    shown = run_mapcli("info", model)
+    assert shown.returncode == 0 and "clicks   a run is failed" not in shown.stdout
