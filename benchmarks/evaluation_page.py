@@ -5,7 +5,8 @@
         --cache /tmp/mapcli-eval-cache --out docs/evaluation.md
 
 * ``sample_logs``: the shipped sample logs (``mapcli simulate sample_logs --seed 0``),
-  reported;
+  reported; and again with every success but only :data:`FEW_FAILURES` failures a
+  dataset (``evaluate --failures``), as a station with few labelled failed parts has;
 * ``SEED1_DIR``: ``mapcli simulate SEED1_DIR --seed 1``, the tuning seed: constants and
   defaults are chosen there and it is shown as such, not as a result;
 * ``SEEDn_DIR`` (``--tuning-seed n DIR``, optional, repeatable): ``mapcli simulate DIR
@@ -36,10 +37,16 @@ from mapcli.evaluation import (
     EvaluationTables,
     evaluate,
     featurize,
+    few_failures,
     load_dataset,
     method_names,
 )
 from mapcli.features import DEFAULT_FEATURE_KIND, FEATURE_KINDS
+
+FEW_FAILURES = 4
+"""The sample logs are shown again with every success and only this many failures a
+dataset (of 10; HIRO's datasets have 6): a real station labels few failed parts. An
+evaluation setting, not a model constant: nothing is chosen on it."""
 
 
 @dataclass(frozen=True)
@@ -48,6 +55,8 @@ class Corpus:
     label: str
     root: Path
     reported: bool
+    failures: int | None = None  # evaluate --failures K: every success, K failures a dataset
+    cache_key: str = ""          # the feature cache's folder name (default: from ``key``)
 
 
 def _datasets(root: Path, tasks: list[str] | None) -> list[Path]:
@@ -55,10 +64,12 @@ def _datasets(root: Path, tasks: list[str] | None) -> list[Path]:
     return [p for p in found if not tasks or p.parent.name in tasks]
 
 
-def _command(datasets: list[Path], root: Path, label: str, cache: Path) -> str:
+def _command(datasets: list[Path], root: Path, label: str, cache: Path,
+             failures: int | None = None) -> str:
     tasks = sorted({p.parent.name for p in datasets})
     where = f"{root}/*/dataset*" if len(tasks) > 1 else f"{root}/{tasks[0]}/dataset*"
-    return (f"mapcli evaluate {where} --baselines --markdown --corpus '{label}' "
+    few = "" if failures is None else f" --failures {failures}"
+    return (f"mapcli evaluate {where} --baselines{few} --markdown --corpus '{label}' "
             f"--cache {cache}")
 
 
@@ -140,6 +151,12 @@ Corpora:
   constant and default is to be chosen on these (seeds 2 and 3 were added for the
   variance prior; the earlier choices were made on seed 1), never on the reported
   corpora; they are shown so that the choices can be checked, not as results.
+- **{few}**: the same sample logs with every success but only the first {k} failures
+  of each dataset (`mapcli evaluate --failures {k}`): a real station has far more good
+  parts than labelled failed ones, and the balanced datasets above do not show what that
+  costs. Reported; nothing was chosen on it. With 4 failures against 10 successes a
+  method that passes everything scores 71 %: there, read the balanced accuracy and the
+  escape rate of its section, not the headline's accuracy.
 - **{hiro}**: real robot logs (HIRO_SA_DATA, ODbL; see its section). Reported.
 
 Methods (rows): **`mapcli`** is exactly what `fit-demo` + `train` + `assess` do with their
@@ -205,6 +222,10 @@ def main(argv: list[str] | None = None) -> int:
     corpora = [
         Corpus("sample logs", "sample logs, seed 0 (synthetic, reported)", args.sample_root,
                True),
+        Corpus(f"sample logs, {FEW_FAILURES} failures a dataset",
+               f"sample logs, seed 0, every success and only {FEW_FAILURES} failures a "
+               "dataset (synthetic, reported)", args.sample_root, True,
+               failures=FEW_FAILURES, cache_key="sample logs"),
         Corpus("tuning seed 1", "tuning seed 1 (mapcli simulate --seed 1, synthetic): "
                "constants and defaults are chosen here, not reported as results",
                args.tuning_root, False),
@@ -224,20 +245,25 @@ def main(argv: list[str] | None = None) -> int:
                   + (f" for tasks {', '.join(args.task)}" if args.task else ""),
                   file=sys.stderr)
             return 2
-        cache = args.cache / corpus.key.replace(" ", "-")
+        cache = args.cache / (corpus.cache_key or corpus.key).replace(" ", "-")
         print(f"{corpus.key}: {len(folders)} datasets", file=sys.stderr)
-        data = [featurize(load_dataset(f), jobs=args.jobs, cache=cache) for f in folders]
+        loaded = [load_dataset(f) for f in folders]
+        if corpus.failures is not None:
+            loaded = [few_failures(d, corpus.failures) for d in loaded]
+        data = [featurize(d, jobs=args.jobs, cache=cache) for d in loaded]
         report = EvaluationTables(evaluate(data, methods=methods, folds=args.folds),
                                   corpus=corpus.label, folds=args.folds)
         reports.append((corpus, report))
         text = tables.evaluation_markdown(
-            report, methods, _command(folders, corpus.root, corpus.label, cache))
+            report, methods, _command(folders, corpus.root, corpus.label, cache,
+                                      corpus.failures))
         if corpus.key.startswith("HIRO"):
             head, rest = text.split("\n", 1)
             text = head + "\n\n" + "\n".join(_hiro_note(report)) + rest
         sections.append(text)
     tuning = " and ".join(f"**{c.key}**" for c in corpora if not c.reported)
     intro = INTRO.format(sample=corpora[0].key, tuning=tuning, hiro=corpora[-1].key,
+                         few=corpora[1].key, k=FEW_FAILURES,
                          runs=len(corpora), default=DEFAULT_FEATURE_KIND, folds=args.folds,
                          prior=VARIANCE_PRIOR_RUNS)
     page = intro + "\n".join(_headline(reports)) + "\n" + "\n".join(sections)

@@ -632,6 +632,10 @@ def evaluate(
     markdown: Annotated[bool, typer.Option(help="Markdown tables on stdout.")] = False,
     cache: Annotated[Path | None, typer.Option(
         metavar="DIR", help="Folder caching per-run features across invocations.")] = None,
+    failures: Annotated[int | None, typer.Option(
+        metavar="K", callback=at_least(1),
+        help="Keep every success but only the first K failures of each dataset: how a "
+             "station with few labelled failed parts does.")] = None,
     jobs: Jobs = None,
     cluster: ClusterOpt = None,
     ship_logs: ShipLogs = False,
@@ -655,6 +659,7 @@ def evaluate(
             PROTOCOLS,
             EvaluationTables,
             featurize,
+            few_failures,
             load_dataset,
             method_names,
         )
@@ -670,6 +675,8 @@ def evaluate(
             check_feature_kind(name)
         methods = list(method_names(kinds, baselines))
         loaded = [load_dataset(d) for d in datasets]
+        if failures is not None:
+            loaded = [few_failures(d, failures) for d in loaded]
         total = sum(len(d.logs) for d in loaded)
         with _closing(_connect(cluster, ship_logs)) as workers, \
                 _progress(total, "fitting runs") as advance:

@@ -38,7 +38,7 @@ import hashlib
 import json
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -53,7 +53,7 @@ from mapcli.demos import Demo, check_sensor
 from mapcli.errors import LabelsError, UsageError, naming
 from mapcli.features import FEATURE_KINDS, LABEL_FREE_KINDS, similarity_features
 from mapcli.ingest import IngestSettings, ingest, prepare_run
-from mapcli.labels import SUCCESS, read_labels
+from mapcli.labels import FAILURE, SUCCESS, read_labels
 from mapcli.metrics import VerdictStats, verdict_stats
 from mapcli.model.axes import axis_columns, live_axes
 from mapcli.model.gp import WrenchModel
@@ -116,6 +116,20 @@ def load_dataset(directory: str | Path) -> Dataset:
     rows = read_labels(path / "labels.csv")
     return Dataset(task=path.resolve().parent.name, name=path.name, demo_path=demos[0],
                    logs=tuple(r.path for r in rows), labels=tuple(r.label for r in rows))
+
+
+def few_failures(dataset: Dataset, failures: int) -> Dataset:
+    """``dataset`` with every success and only its first ``failures`` failures (in
+    labels.csv order): a station that has labelled few failed parts, as most real ones
+    have (``evaluate --failures K``)."""
+    if failures < 1:
+        raise UsageError(f"--failures {failures} keeps no failed run",
+                         hint="give 1 or more (the model needs failures to learn from)")
+    kept = [i for i, label in enumerate(dataset.labels) if label != FAILURE]
+    kept += [i for i, label in enumerate(dataset.labels) if label == FAILURE][:failures]
+    kept.sort()
+    return replace(dataset, logs=tuple(dataset.logs[i] for i in kept),
+                   labels=tuple(dataset.labels[i] for i in kept))
 
 
 @dataclass(frozen=True)

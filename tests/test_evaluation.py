@@ -16,11 +16,13 @@ from mapcli.baselines import MajorityClass, trivial_features
 from mapcli.evaluation import (
     BASELINES,
     STATION,
+    Dataset,
     EvaluationTables,
     Score,
     Standing,
     evaluate,
     featurize,
+    few_failures,
     held_out,
     load_dataset,
     mcnemar_p,
@@ -331,3 +333,36 @@ def test_evaluate_table_shows_rows_and_summary_per_protocol(task_dir, cli_cache)
     assert [line.split()[0] for line in summary.splitlines()
             if line.startswith(("mapcli ", "paper "))] == ["mapcli", "paper"]
     assert "mean accuracy, each protocol counted once: mapcli " in " ".join(text.split())
+
+
+# --- few labelled failures ------------------------------------------------------------------
+
+
+def test_few_failures_keeps_every_success_and_the_first_failures_in_order():
+    labels = ("failure", "success", "failure", "failure", "success", "failure")
+    logs = tuple(Path(f"rep_{i}.mcap") for i in range(len(labels)))
+    dataset = Dataset("task", "dataset1", Path("demo.mcap"), logs, labels)
+    cut = few_failures(dataset, 2)
+    assert cut.logs == (logs[0], logs[1], logs[2], logs[4])
+    assert cut.labels == ("failure", "success", "failure", "success")
+    assert few_failures(dataset, 10) == dataset                   # fewer than K: all kept
+    from mapcli.errors import UsageError
+
+    with pytest.raises(UsageError, match="keeps no failed run"):
+        few_failures(dataset, 0)
+
+
+def test_evaluate_with_few_failures_assesses_only_those(task_dir, cli_cache):
+    result = run_mapcli("evaluate", task_dir / "dataset1", "--features", "paper",
+                        "--protocol", "loo", "--failures", "2", "--json", "--cache", cli_cache,
+                        "-j", "1")
+    assert result.returncode == 0, result.stderr
+    summaries = [json.loads(line) for line in result.stdout.splitlines()
+                 if json.loads(line)["record"] == "summary"]
+    assert summaries
+    for s in summaries:                                 # 4 successes, the first 2 failures
+        assert (s["pooled"]["n_success"], s["pooled"]["n_failure"]) == (4, 2), s["method"]
+        assert np.sum(s["pooled"]["confusion"]) == 6
+    refused = run_mapcli("evaluate", task_dir / "dataset1", "--failures", "0")
+    assert refused.returncode == 2 and "Traceback" not in refused.stderr
+    assert "--failures" in refused.stderr and len(refused.stderr.strip().splitlines()) == 1
