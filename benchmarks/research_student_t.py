@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
 import functools
 import math
 import sys
@@ -38,7 +37,14 @@ import numpy as np
 from _common import pooled_line
 
 from mapcli import classifier, evaluation, validation
-from mapcli.evaluation import STATION, evaluate, featurize, load_dataset, summarize
+from mapcli.evaluation import (
+    STATION,
+    evaluate,
+    featurize,
+    few_failures,
+    load_dataset,
+    summarize,
+)
 
 _FIT = classifier.fit_naive_bayes
 _TERMS = classifier.NaiveBayes._log_normal_terms
@@ -92,19 +98,6 @@ def student_t(on: bool, common_dof: bool = False) -> Iterator[None]:
         evaluation.nb_predict = shipped
 
 
-def _subset(d: Any, keep: list[int]) -> Any:
-    """A featurized dataset cut to the runs ``keep``."""
-    n, index = len(d.labels), np.asarray(keep)
-    changes: dict[str, Any] = {"labels": tuple(d.labels[i] for i in keep),
-                               "features": {k: a[index] for k, a in d.features.items()}}
-    for f in dataclasses.fields(d):
-        value = getattr(d, f.name)
-        if (f.name not in changes and f.name != "demo_transients"
-                and isinstance(value, np.ndarray) and value.ndim and value.shape[0] == n):
-            changes[f.name] = value[index]
-    return dataclasses.replace(d, **changes)
-
-
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("root", type=Path, help="TASK/datasetN folders with labels.csv")
@@ -113,11 +106,10 @@ def main(argv: list[str]) -> int:
                         help="keep every success and the first K failures of each dataset")
     args = parser.parse_args(argv)
     folders = sorted(p.parent for p in args.root.glob("*/*/labels.csv"))
-    data = [featurize(load_dataset(f), cache=args.cache) for f in folders]
-    if args.failures is not None:
-        data = [_subset(d, sorted([i for i, lab in enumerate(d.labels) if lab == "success"]
-                                  + [i for i, lab in enumerate(d.labels)
-                                     if lab == "failure"][:args.failures])) for d in data]
+    loaded = [load_dataset(f) for f in folders]
+    if args.failures is not None:       # as `mapcli evaluate --failures K`
+        loaded = [few_failures(d, args.failures) for d in loaded]
+    data = [featurize(d, cache=args.cache) for d in loaded]
     runs = sum(len(d.labels) for d in data)
     failures = sum(d.labels.count("failure") for d in data)
     print(f"{args.root}: {len(data)} datasets, {runs} runs ({failures} failures), pooled; "
