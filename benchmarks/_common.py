@@ -237,18 +237,26 @@ def ensure_model(model: Path | None) -> Path:
 
 def research_corpus(argv: list[str], description: str) -> tuple[Path, list[Any]]:
     """The research scripts' command line (a corpus ``root`` of TASK/datasetN folders with
-    labels.csv, and ``--cache``) and its datasets, featurized from ``evaluate``'s cache."""
+    labels.csv, ``--cache`` and ``--failures K``) and its datasets, featurized from
+    ``evaluate``'s cache."""
     import argparse
 
-    from mapcli.evaluation import featurize, load_dataset
+    from mapcli.evaluation import featurize, few_failures, load_dataset
 
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("root", type=Path, help="TASK/datasetN folders with labels.csv")
     parser.add_argument("--cache", type=Path, required=True)
+    parser.add_argument("--failures", type=int, default=None, metavar="K",
+                        help="keep every success but only the first K failures of each "
+                             "dataset (as `mapcli evaluate --failures K`)")
     args = parser.parse_args(argv)
     folders = sorted(p.parent for p in args.root.glob("*/*/labels.csv"))
-    data = [featurize(load_dataset(f), cache=args.cache) for f in folders]
-    print(f"{args.root}: {len(data)} datasets, pooled", flush=True)
+    loaded = [load_dataset(f) for f in folders]
+    if args.failures is not None:
+        loaded = [few_failures(d, args.failures) for d in loaded]
+    data = [featurize(d, cache=args.cache) for d in loaded]
+    few = "" if args.failures is None else f", {args.failures} failures a dataset"
+    print(f"{args.root}: {len(data)} datasets{few}, pooled", flush=True)
     return args.root, data
 
 

@@ -24,27 +24,18 @@ Prints, per variant and protocol, the ``mapcli`` row (guards included) and the
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import functools
 import math
 import sys
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _common import pooled_line
+from _common import pooled_line, research_corpus
 
 from mapcli import classifier, evaluation, validation
-from mapcli.evaluation import (
-    STATION,
-    evaluate,
-    featurize,
-    few_failures,
-    load_dataset,
-    summarize,
-)
+from mapcli.evaluation import STATION, evaluate, summarize
 
 _FIT = classifier.fit_naive_bayes
 _TERMS = classifier.NaiveBayes._log_normal_terms
@@ -99,21 +90,11 @@ def student_t(on: bool, common_dof: bool = False) -> Iterator[None]:
 
 
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("root", type=Path, help="TASK/datasetN folders with labels.csv")
-    parser.add_argument("--cache", type=Path, required=True)
-    parser.add_argument("--failures", type=int, default=None,
-                        help="keep every success and the first K failures of each dataset")
-    args = parser.parse_args(argv)
-    folders = sorted(p.parent for p in args.root.glob("*/*/labels.csv"))
-    loaded = [load_dataset(f) for f in folders]
-    if args.failures is not None:       # as `mapcli evaluate --failures K`
-        loaded = [few_failures(d, args.failures) for d in loaded]
-    data = [featurize(d, cache=args.cache) for d in loaded]
+    root, data = research_corpus(argv, __doc__.split("\n")[0])
     runs = sum(len(d.labels) for d in data)
     failures = sum(d.labels.count("failure") for d in data)
-    print(f"{args.root}: {len(data)} datasets, {runs} runs ({failures} failures), pooled; "
-          f"nu = {classifier.VARIANCE_PRIOR_RUNS:g}", flush=True)
+    print(f"{root}: {runs} runs ({failures} failures); nu = "
+          f"{classifier.VARIANCE_PRIOR_RUNS:g}", flush=True)
     for name, on, common in (("normal (shipped)", False, False), ("Student-t", True, False),
                              ("t, common dof", True, True)):
         with student_t(on, common):
