@@ -260,6 +260,16 @@ def research_corpus(argv: list[str], description: str) -> tuple[Path, list[Any]]
     return args.root, data
 
 
+def print_station_and_trivial(data: Sequence[Any], name: str) -> None:
+    """Evaluate the ``mapcli`` row and the ``trivial`` baseline on ``data`` as the module
+    globals stand (a research variant's context) and print one :func:`pooled_line` per
+    method and protocol, labelled ``name``."""
+    from mapcli.evaluation import STATION, evaluate, summarize
+
+    for s in summarize(evaluate(data, methods=(STATION, "trivial"))):
+        print(pooled_line(f"{name:18s} {s.method:8s}", s), flush=True)
+
+
 def pooled_line(label: str, summary: Any) -> str:
     """One line of a research table: an ``evaluate`` summary's protocol and pooled
     :func:`stats_line`."""

@@ -31,10 +31,9 @@ import functools
 import sys
 from collections.abc import Iterator
 
-from _common import pooled_line, research_corpus
+from _common import print_station_and_trivial, research_corpus
 
 from mapcli import classifier, evaluation, validation
-from mapcli.evaluation import STATION, evaluate, summarize
 
 TIED = 1e12
 """Pseudo-runs that make both classes' variances the pooled ones (a linear rule)."""
@@ -60,9 +59,7 @@ def main(argv: list[str]) -> int:
     _, data = research_corpus(argv, __doc__.split("\n")[0])
     for name, nu in VARIANTS:
         with variant(nu):
-            summaries = summarize(evaluate(data, methods=(STATION, "trivial")))
-        for s in summaries:
-            print(pooled_line(f"{name:15s} {s.method:8s}", s), flush=True)
+            print_station_and_trivial(data, name)
     return 0
 
 

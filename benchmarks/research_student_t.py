@@ -32,10 +32,9 @@ from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
-from _common import pooled_line, research_corpus
+from _common import print_station_and_trivial, research_corpus
 
 from mapcli import classifier, evaluation, validation
-from mapcli.evaluation import STATION, evaluate, summarize
 
 _FIT = classifier.fit_naive_bayes
 _TERMS = classifier.NaiveBayes._log_normal_terms
@@ -98,9 +97,7 @@ def main(argv: list[str]) -> int:
     for name, on, common in (("normal (shipped)", False, False), ("Student-t", True, False),
                              ("t, common dof", True, True)):
         with student_t(on, common):
-            summaries = summarize(evaluate(data, methods=(STATION, "trivial")))
-        for s in summaries:
-            print(pooled_line(f"{name:16s} {s.method:8s}", s), flush=True)
+            print_station_and_trivial(data, name)
     return 0
 
 

@@ -29,9 +29,9 @@ Getter = Callable[[Any], tuple[float, ...]]
 StampGetter = Callable[[Any], int]
 
 PROTOBUF = "protobuf"
-"""Protobuf's message and schema encoding (:data:`mapcli.logs.protobuf.ENCODING`); that
-module, and google.protobuf with it, is imported only for a log that has such a channel
-(about 5 ms of a fresh process)."""
+"""Protobuf's message and schema encoding (:mod:`mapcli.logs.protobuf` takes it from
+here); that module, and google.protobuf with it, is imported only for a log that has such
+a channel (about 5 ms of a fresh process)."""
 
 #: (message encoding, schema encoding) pairs with a decoder; JSON needs no schema.
 DECODABLE = {("cdr", "ros2msg"), ("ros1", "ros1msg"), (PROTOBUF, PROTOBUF)}
