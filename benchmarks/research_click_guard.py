@@ -29,6 +29,7 @@ from mapcli.evaluation import STATION, evaluate, summarize
 
 VARIANTS = (("off", 0.0, "below", "relative"),
             ("shipped", reasons.CLICK_GUARD_MARGIN, "below", "relative"),
+            ("margin 0.5", 0.5, "below", "relative"),
             ("margin 1.0", 1.0, "below", "relative"),
             ("margin 2.0", 2.0, "below", "relative"),
             ("margin 3.0", 3.0, "below", "relative"),
