@@ -37,7 +37,14 @@ from dataclasses import replace
 import numpy as np
 from _common import pooled_line, research_corpus
 
-from mapcli.evaluation import STATION, FeaturizedDataset, evaluate, mcnemar_p, summarize
+from mapcli.evaluation import (
+    STATION,
+    FeaturizedDataset,
+    _correct,
+    evaluate,
+    mcnemar_p,
+    summarize,
+)
 from mapcli.features import TRANSIENT_FLOOR
 from mapcli.ingest import IngestSettings, ingest
 from mapcli.model.axes import live_axes
@@ -86,12 +93,6 @@ def _verdicts(scores: list, protocol: str) -> np.ndarray:
                            for s in scores if s.protocol == protocol])
 
 
-def _correct(scores: list, protocol: str) -> np.ndarray:
-    labels = np.concatenate([np.asarray(s.labels) == "success"
-                             for s in scores if s.protocol == protocol])
-    return _verdicts(scores, protocol) == labels
-
-
 def main(argv: list[str]) -> int:
     _, data = research_corpus(argv, __doc__.split("\n")[0])
     shifts = [demo_noise_shift(d) for d in data]
@@ -106,7 +107,7 @@ def main(argv: list[str]) -> int:
             continue
         same = all(np.array_equal(_verdicts(base, p), _verdicts(scores, p))
                    for p in ("states", "loo"))
-        a, b = _correct(base, "demos"), _correct(scores, "demos")
+        a, b = (_correct([s for s in run if s.protocol == "demos"]) for run in (base, scores))
         print(f"{name:20s} states/loo verdicts identical: {same}; demos errors "
               f"{int((~a).sum())} -> {int((~b).sum())}, McNemar p = "
               f"{mcnemar_p(int((a & ~b).sum()), int((b & ~a).sum())):.3g}", flush=True)
