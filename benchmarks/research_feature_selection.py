@@ -14,7 +14,10 @@ reaches ``tau``, over the single best one. Still Naive Bayes, fitted on the labe
 runs alone; ``tau = 0`` is eq. 7. The ``mapcli`` row (guards included)::
 
     python benchmarks/research_feature_selection.py /work/tune_seed1 \
-        --cache /tmp/eval-cache/tuning-seed-1 [--failures 4]
+        --cache /tmp/eval-cache/tuning-seed-1 [--failures 4] [--margin M]
+
+``--margin M`` sets the click guard's margin (:data:`mapcli.reasons.CLICK_GUARD_MARGIN`,
+shipped 1.5) and then runs ``tau`` 0.5 and 1.0 only: selection with a tighter guard.
 
 Prints per ``tau`` and protocol (states, loo, demos) the pooled accuracy [Wilson 95 %],
 escapes, false rejects, Brier, and how many features were kept on average.
@@ -30,7 +33,7 @@ from typing import Any
 import numpy as np
 from _common import pooled_line, research_corpus
 
-from mapcli import classifier
+from mapcli import classifier, reasons
 from mapcli.classifier import NaiveBayes
 from mapcli.evaluation import STATION, evaluate, summarize
 
@@ -54,9 +57,17 @@ class Selected(NaiveBayes):
 
 
 def main(argv: list[str]) -> int:
+    margin = reasons.CLICK_GUARD_MARGIN
+    if "--margin" in argv:
+        at = argv.index("--margin")
+        margin = float(argv[at + 1])
+        argv = argv[:at] + argv[at + 2:]
     _, data = research_corpus(argv, __doc__.split("\n")[0])
+    print(f"click guard margin {margin}", flush=True)
     shipped = classifier.fit_naive_bayes
-    for tau in TAUS:
+    shipped_margin = reasons.CLICK_GUARD_MARGIN
+    taus = TAUS if margin == shipped_margin else tuple(t for t in TAUS if t in (0.5, 1.0))
+    for tau in taus:
         kept: list[int] = []
 
         def fit(x: np.ndarray, labels: Any, _tau: float = tau, _kept: list[int] = kept,
@@ -74,6 +85,7 @@ def main(argv: list[str]) -> int:
                             nb.prior_runs, keep=keep)
         try:
             classifier.fit_naive_bayes = fit
+            reasons.CLICK_GUARD_MARGIN = margin
             for s in summarize(evaluate(data, methods=(STATION,),
                                         protocols=("states", "loo", "demos"))):
                 print(pooled_line(f"tau {tau:.1f}", s), flush=True)
@@ -81,6 +93,7 @@ def main(argv: list[str]) -> int:
                   flush=True)
         finally:
             classifier.fit_naive_bayes = shipped
+            reasons.CLICK_GUARD_MARGIN = shipped_margin
     return 0
 
 
