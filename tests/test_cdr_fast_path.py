@@ -59,8 +59,10 @@ def message(type_name: str, values: list[float], sec: int, nanosec: int, frame: 
                                        "orientation": dict(zip("xyzw", q, strict=True))}}
 
 
-def written(tmp_path: Path, type_name: str, n: int, seed: int) -> tuple[Schema, list[bytes]]:
-    """n messages of ``type_name`` written by mcap_ros2, as (schema, raw message bytes)."""
+def written(tmp_path: Path, type_name: str, n: int, seed: int,
+            frames: list[str] = FRAMES) -> tuple[Schema, list[bytes]]:
+    """n messages of ``type_name`` written by mcap_ros2, as (schema, raw message bytes);
+    message i has frame id ``frames[i % len(frames)]``."""
     rng = np.random.default_rng(seed)
     k = 6 if type_name == WRENCH else 7
     path = tmp_path / f"{type_name.split('/')[-1]}-{seed}.mcap"
@@ -71,7 +73,7 @@ def written(tmp_path: Path, type_name: str, n: int, seed: int) -> tuple[Schema, 
         for i, values in enumerate(floats(rng, n, k)):
             sec, nanosec = stamps[i] if i < len(stamps) else (
                 int(rng.integers(-(2**31), 2**31)), int(rng.integers(0, 10**9)))
-            frame = FRAMES[i % len(FRAMES)]
+            frame = frames[i % len(frames)]
             writer.write_message("/t", schema, message(type_name, values, sec, nanosec, frame),
                                  log_time=i, publish_time=i)
         writer.finish()
@@ -197,3 +199,169 @@ def test_read_log_is_the_same_with_the_fast_path_off(tmp_path: Path,
     zero = fast.wrench.values[:, 0] == 0
     assert zero.sum() >= 300 // 7 and np.signbit(fast.wrench.values[zero, 0]).all()
     assert fast.warnings == slow.warnings and fast.goal_source == slow.goal_source
+
+
+def laid_out(messages: list[bytes]) -> tuple[bytes, np.ndarray, np.ndarray]:
+    """The messages back to back, with where each starts and ends."""
+    ends = np.cumsum([len(m) for m in messages]).astype(np.int64)
+    return b"".join(messages), ends - [len(m) for m in messages], ends
+
+
+@pytest.mark.parametrize("type_name", [WRENCH, POSE])
+@pytest.mark.parametrize("frame", ["", "x", "tool0", "x" * 8, "基座"])
+def test_reading_many_at_once_gives_the_one_by_one_values(tmp_path: Path, type_name: str,
+                                                          frame: str) -> None:
+    schema, messages = written(tmp_path, type_name, 60, 3, frames=[frame])
+    k = 6 if type_name == WRENCH else 7
+    reader = cdr.fixed_layout_reader(k, lambda data: pytest.fail("went to the real decoder"))
+    got = cdr.read_many(*laid_out(messages), k)
+    assert got is not None
+    values, stamps = got
+    assert values.shape == (60, k) and stamps.dtype == np.int64
+    for i, data in enumerate(messages):
+        assert bits((*values[i].tolist(), int(stamps[i]))) == bits(reader(data))
+        assert bits(reader(data)) == bits(real(type_name, schema, data))
+
+
+def test_reading_many_at_once_declines_what_one_by_one_would_hand_on(tmp_path: Path) -> None:
+    _, messages = written(tmp_path, WRENCH, 12, 4, frames=["tool0"])
+    assert cdr.read_many(*laid_out(messages), 6) is not None
+    data = messages[5]
+    sec, nanosec, length = struct.unpack_from("<iII", data, 4)
+    start = 4 + ((12 + length + 7) & ~7)
+    big = (b"\x00\x00" + data[2:4] + struct.pack(">iII", sec, nanosec, length)
+           + data[16:start] + struct.pack(">6d", *struct.unpack_from("<6d", data, start)))
+    not_utf8 = data[:16] + b"\xff" * (length - 1) + data[15 + length:]
+    for odd in (big, data[:start + 20], data[:12], not_utf8):
+        assert cdr.read_many(*laid_out([*messages[:5], odd, *messages[6:]]), 6) is None
+    # the same bytes in every message but a frame id of another length: one by one
+    _, others = written(tmp_path, WRENCH, 12, 4, frames=["tool0", "base"])
+    assert cdr.read_many(*laid_out(others), 6) is None
+    assert cdr.read_many(*laid_out([not_utf8] * 3), 6) is None
+
+
+@pytest.mark.parametrize("chunk_size", [256, 4096, 1 << 22])
+def test_read_log_reads_whole_chunks_at_once_and_the_same_values(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, chunk_size: int) -> None:
+    from mapcli.logs.streams import Plan
+
+    demo = make_arrays(n_wrench=400, n_pose=50, seed=12)
+    path = write_ros2_log(tmp_path / "run.mcap", **demo.kwargs(), chunk_size=chunk_size)
+    shipped = Plan.prepare
+    batches: list[int] = []
+
+    def counted(self: Plan, *args: Any) -> Any:
+        commit = shipped(self, *args)
+        if commit is not None:
+            batches.append(len(args[1]))
+        return commit
+
+    monkeypatch.setattr(Plan, "prepare", counted)
+    fast = read_log(path)
+    monkeypatch.setattr(cdr, "ENABLED", False)
+    slow = read_log(path)
+    for role in ("wrench", "pose"):
+        a, b = getattr(fast, role), getattr(slow, role)
+        assert a.t_ns.tobytes() == b.t_ns.tobytes()
+        assert a.values.tobytes() == b.values.tobytes()
+        assert a.raw_count == b.raw_count
+    assert fast.warnings == slow.warnings
+    # a chunk of fewer than 8 messages (256 bytes hold 2-3) is read one by one; bigger
+    # ones at once, a channel at a time
+    if chunk_size == 256:
+        assert batches == []
+    else:
+        assert sum(batches) > 400 and max(batches) > 8
+
+
+def encoded(tmp_path: Path, type_name: str, rows: np.ndarray, frame: str) -> list[bytes]:
+    """Rows of plausible values as mcap_ros2 serialises them (raw CDR bytes)."""
+    path = tmp_path / f"enc-{type_name.split('/')[-1]}-{len(rows)}.mcap"
+    with open(path, "wb") as f:
+        writer = Writer(f)
+        schema = writer.register_msgdef(type_name, msg_definition(type_name))
+        for i, row in enumerate(rows):
+            writer.write_message("/t", schema, message(type_name, [float(v) for v in row],
+                                                       1_700_000_000 + i, 0, frame),
+                                 log_time=i, publish_time=i)
+        writer.finish()
+    with open(path, "rb") as f:
+        return [m.data for _, _, m in make_reader(f).iter_messages()]
+
+
+def raw_log(path: Path, channels: list[tuple[str, str, list[tuple[int, bytes]]]]) -> Path:
+    """A log written by mcap's own writer, one channel per entry (topic, ROS 2 type,
+    (log time, CDR bytes) messages; a topic may repeat), messages in log-time order, all
+    in one chunk."""
+    from mcap.writer import Writer as McapWriter
+
+    with open(path, "wb") as f:
+        writer = McapWriter(f, chunk_size=1 << 22)
+        writer.start(profile="ros2")
+        schemas = {t: writer.register_schema(t, "ros2msg", msg_definition(t).encode())
+                   for t in dict.fromkeys(t for _, t, _ in channels)}
+        timed = []
+        for topic, type_name, messages in channels:
+            cid = writer.register_channel(topic, "cdr", schemas[type_name])
+            timed += [(t, cid, data) for t, data in messages]
+        for t, cid, data in sorted(timed, key=lambda m: (m[0], m[1])):
+            writer.add_message(cid, log_time=t, data=data, publish_time=t)
+        writer.finish()
+    return path
+
+
+def test_a_topic_on_two_channels_is_read_one_by_one_in_file_order(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from mapcli.logs.streams import Plan
+
+    arrays = make_arrays(n_wrench=40, n_pose=20, seed=5)
+    wrench = encoded(tmp_path, WRENCH, arrays.wrench, "ft")
+    pose = encoded(tmp_path, POSE, arrays.pose, "base")
+    t0 = 1_700_000_000 * 10**9
+    path = raw_log(tmp_path / "two.mcap", [
+        ("/wrench", WRENCH, [(t0 + 10**7 * (2 * i), m) for i, m in enumerate(wrench[:20])]),
+        ("/wrench", WRENCH, [(t0 + 10**7 * (2 * i + 1), m) for i, m in enumerate(wrench[20:])]),
+        ("/pose", POSE, [(t0 + 2 * 10**7 * i, m) for i, m in enumerate(pose)])])
+    shipped = Plan.prepare
+    batched: list[str] = []
+
+    def counted(self: Plan, *args: Any) -> Any:
+        commit = shipped(self, *args)
+        if commit is not None:
+            batched.append(self.topic)
+        return commit
+
+    monkeypatch.setattr(Plan, "prepare", counted)
+    fast = read_log(path, time_base="log")
+    assert batched == []  # the wrench channels share their sink: the chunk goes one by one
+    monkeypatch.setattr(cdr, "ENABLED", False)
+    slow = read_log(path, time_base="log")
+    assert fast.wrench.raw_count == 40
+    for role in ("wrench", "pose"):
+        a, b = getattr(fast, role), getattr(slow, role)
+        assert a.t_ns.tobytes() == b.t_ns.tobytes()
+        assert a.values.tobytes() == b.values.tobytes()
+
+
+def test_a_log_time_past_2262_in_a_chunk_read_at_once_is_the_one_by_one_error(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from mapcli.errors import LogError
+
+    arrays = make_arrays(n_wrench=30, n_pose=10, seed=7)
+    wrench = encoded(tmp_path, WRENCH, arrays.wrench, "ft")
+    pose = encoded(tmp_path, POSE, arrays.pose, "base")
+    t0 = 1_700_000_000 * 10**9
+    times = [t0 + 10**7 * i for i in range(30)]
+    times[-1] = 2**64 - 1  # the last wrench message (in log-time order) is past int64
+    path = raw_log(tmp_path / "late.mcap", [
+        ("/wrench", WRENCH, list(zip(times, wrench, strict=True))),
+        ("/pose", POSE, [(t0 + 3 * 10**7 * i, m) for i, m in enumerate(pose)])])
+    errors = []
+    for enabled in (True, False):
+        monkeypatch.setattr(cdr, "ENABLED", enabled)
+        with pytest.raises(LogError) as raised:
+            read_log(path, time_base="log")
+        errors.append(raised.value.message)
+    assert errors[0] == errors[1]
+    assert ("message 30 on /wrench has log time 18446744073709551615 ns, past the year 2262"
+            in errors[0])

@@ -17,6 +17,11 @@ only to schemas whose text parses to exactly the standard definitions; a
 message it cannot read this way (big-endian, too short, a frame id that is not
 UTF-8) goes to the real decoder, so errors stay the real decoder's errors.
 :mod:`mapcli.logs.decoding` lists it first among the decoders.
+
+:func:`read_many` reads the same fields of all of one channel's messages in a chunk
+at once with numpy (about 9 us a message less than one by one, most of an
+assess's ingest); it declines, and the messages are read one by one, unless every
+message is one the one-by-one reader would read itself and all carry the same frame id.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ from collections.abc import Callable
 from functools import lru_cache
 from typing import Any
 
+import numpy as np
 from mcap.records import Schema
 
 from mapcli.logs.definitions import normalise_type, parse_definitions, standard_definitions
@@ -88,3 +94,50 @@ def fixed_layout_reader(count: int, slow: Callable[[bytes], Values]
         return (*values_at(data, 4 + start), sec * 1_000_000_000 + nanosec)
 
     return fast
+
+
+def read_many(data: bytes, starts: np.ndarray, ends: np.ndarray, count: int
+              ) -> tuple[np.ndarray, np.ndarray] | None:
+    """What :func:`fixed_layout_reader` gives for each of k messages, read at once.
+
+    Args:
+        data: the bytes holding the messages (a chunk's records).
+        starts, ends: int64 ndarrays of shape (k,): message i is ``data[starts[i]:ends[i]]``.
+        count: floats after the header (6 or 7).
+
+    Returns:
+        ``(values, stamps)``: float64 (k, count) and int64 (k,) ns, bit for bit what the
+        one-by-one reader returns; or None when some message would go to the real
+        decoder (short, big-endian, not enough bytes for its floats, a frame id that is
+        not UTF-8) or the frame ids differ: then read them one by one.
+    """
+    k = len(starts)
+    if k == 0:
+        return np.zeros((0, count)), np.zeros(0, dtype=np.int64)
+    lengths = ends - starts
+    if int(lengths.min()) < 16:
+        return None
+    buf = np.frombuffer(data, dtype=np.uint8)
+    if not np.all(buf[starts + 1] & 1):                     # big-endian CDR somewhere
+        return None
+    head = np.ascontiguousarray(buf[(starts + 4)[:, None] + np.arange(12)])   # (k, 12)
+    sec = head.view("<i4")[:, 0].astype(np.int64)
+    nanosec = head.view("<u4")[:, 1].astype(np.int64)
+    frame_length = head.view("<u4")[:, 2]
+    length = int(frame_length[0])
+    if not np.all(frame_length == length):
+        return None
+    start = (12 + length + 7) & ~7
+    if int(lengths.min()) < 4 + start + 8 * count:
+        return None
+    if length > 1:
+        frames = buf[(starts + 16)[:, None] + np.arange(length - 1)]          # (k, L - 1)
+        if not np.all(frames == frames[0]):
+            return None
+        try:
+            frames[0].tobytes().decode("utf-8")
+        except UnicodeDecodeError:
+            return None
+    raw = np.ascontiguousarray(buf[(starts + 4 + start)[:, None] + np.arange(8 * count)])
+    values = raw.view("<f8").astype(np.float64)                               # (k, count)
+    return values, sec * 1_000_000_000 + nanosec

@@ -20,6 +20,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import IO, TypeVar
 
+import numpy as np
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
@@ -202,9 +203,9 @@ def _sample(cat: Catalogue, cid: int, data: bytes) -> bool:
             or recognised(shape_from_json_messages(kept[-1:])))
 
 
-def indexed_messages(f: IO[bytes], size: int, cat: Catalogue,
-                      wanted: set[int]) -> Iterator[Message]:
-    """The messages of ``wanted`` channels, chunk by chunk in file order, through the index.
+def indexed_chunks(f: IO[bytes], size: int, cat: Catalogue,
+                   wanted: set[int]) -> Iterator[ChunkRecords]:
+    """The messages of ``wanted`` channels, a chunk at a time in file order, through the index.
 
     Holds one chunk at a time. (mcap's ``SeekingReader.iter_messages`` in file
     order queues every message of every chunk before it yields the first, so
@@ -222,27 +223,100 @@ def indexed_messages(f: IO[bytes], size: int, cat: Catalogue,
         if raw[0] != Opcode.CHUNK or struct.unpack_from("<Q", raw, 1)[0] != length - 9:
             raise ValueError(f"chunk index points at no chunk (byte {start})")
         chunk = Chunk.read(ReadDataStream(io.BytesIO(memoryview(raw)[9:])))
-        yield from chunk_messages(plausible(chunk), wanted)
+        yield chunk_records(plausible(chunk), wanted)
+
+
+def indexed_messages(f: IO[bytes], size: int, cat: Catalogue,
+                     wanted: set[int]) -> Iterator[Message]:
+    """:func:`indexed_chunks`, message by message."""
+    for records in indexed_chunks(f, size, cat, wanted):
+        yield from records.messages()
 
 
 _RECORD_HEADER = struct.Struct("<BQ")     # opcode, length
 _MESSAGE_HEADER = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 
 
-def chunk_messages(chunk: Chunk, wanted: set[int]) -> Iterator[Message]:
+class ChunkRecords:
+    """The Message records of the wanted channels in one chunk, in order.
+
+    Attributes:
+        data: the chunk's decompressed records.
+        channels, sequences, log_times, publish_times: ndarrays of shape (k,) (uint16,
+            uint32, uint64, uint64), each message's header fields.
+        starts, ends: int64 ndarrays of shape (k,): message i's data is
+            ``data[starts[i]:ends[i]]``.
+    """
+
+    def __init__(self, data: bytes, channels: np.ndarray, sequences: np.ndarray,
+                 log_times: np.ndarray, publish_times: np.ndarray, starts: np.ndarray,
+                 ends: np.ndarray) -> None:
+        self.data, self.channels, self.sequences = data, channels, sequences
+        self.log_times, self.publish_times = log_times, publish_times
+        self.starts, self.ends = starts, ends
+
+    def messages(self) -> Iterator[Message]:
+        """Each as mcap's Message record."""
+        data = self.data
+        for cid, seq, t_log, t_pub, start, end in zip(
+                self.channels.tolist(), self.sequences.tolist(), self.log_times.tolist(),
+                self.publish_times.tolist(), self.starts.tolist(), self.ends.tolist(),
+                strict=True):
+            yield Message(channel_id=cid, log_time=t_log, data=data[start:end],
+                          publish_time=t_pub, sequence=seq)
+
+    def feed(self, consumers: Mapping[int, Consumer]) -> None:
+        """Hands the messages to their channels' consumers.
+
+        Each channel's at once (``prepare``, :class:`~mapcli.logs.streams.Plan`) when
+        every channel in the chunk can take them so, which means none of them can fail;
+        else message by message in file order (``take``), so an error is the one the
+        first bad message gives.
+        """
+        commits = self._prepared(consumers) if len(self.channels) >= _BATCH_MIN else None
+        if commits is not None:
+            for commit in commits:
+                commit()
+            return
+        for message in self.messages():
+            consumers[message.channel_id].take(message)
+
+    def _prepared(self, consumers: Mapping[int, Consumer]) -> list[Callable[[], None]] | None:
+        commits = []
+        for cid in dict.fromkeys(self.channels.tolist()):  # (np.unique imports numpy.ma)
+            prepare = getattr(consumers[cid], "prepare", None)
+            if prepare is None:
+                return None
+            mine = self.channels == cid
+            commit = prepare(self.data, self.starts[mine], self.ends[mine],
+                             self.log_times[mine])
+            if commit is None:
+                return None
+            commits.append(commit)
+        return commits
+
+
+_BATCH_MIN = 8  # messages in a chunk below which reading them one by one is as fast
+_HEADER_BYTES = np.arange(_MESSAGE_HEADER.size)
+
+
+def chunk_records(chunk: Chunk, wanted: set[int]) -> ChunkRecords:
     """The Message records of ``wanted`` channels in one chunk, in order.
 
     The chunk's bytes come from mcap's own decompression and CRC check
     (``get_chunk_data_stream``); its records are then walked with ``struct`` where
     mcap's ``breakup_chunk`` parses every record field by field through a byte stream
-    (about 20 us a message, half of an assess's ingest). Records other than messages
-    (schemas, channels: the summary already gave them; unknown opcodes) are skipped by
-    their length, as ``breakup_chunk`` skips unknown ones. Raises ValueError on a record
-    that runs past the chunk's end or a message shorter than its header.
+    (about 20 us a message, half of an assess's ingest), and the message headers read
+    with numpy. Records other than messages (schemas, channels: the summary already
+    gave them; unknown opcodes) are skipped by their length, as ``breakup_chunk`` skips
+    unknown ones. Raises ValueError on a record that runs past the chunk's end or a
+    message shorter than its header.
     """
     stream, size = get_chunk_data_stream(chunk, validate_crc=True)
     data = stream.read(size)
-    header, message_header = _RECORD_HEADER.unpack_from, _MESSAGE_HEADER.unpack_from
+    header = _RECORD_HEADER.unpack_from
+    bodies: list[int] = []
+    ends: list[int] = []
     pos = 0
     while pos < size:
         if size - pos < _RECORD_HEADER.size:
@@ -256,11 +330,24 @@ def chunk_messages(chunk: Chunk, wanted: set[int]) -> Iterator[Message]:
             if length < _MESSAGE_HEADER.size:
                 raise ValueError(f"a message record of {length} bytes is shorter than its "
                                  "header")
-            channel_id, sequence, log_time, publish_time = message_header(data, body)
-            if channel_id in wanted:
-                yield Message(channel_id=channel_id, log_time=log_time,
-                              data=data[body + _MESSAGE_HEADER.size:pos],
-                              publish_time=publish_time, sequence=sequence)
+            bodies.append(body)
+            ends.append(pos)
+    at = np.array(bodies, dtype=np.int64)
+    heads = np.frombuffer(data, dtype=np.uint8)[at[:, None] + _HEADER_BYTES]   # (k, 22)
+    channels = np.ascontiguousarray(heads[:, 0:2]).view("<u2")[:, 0]
+    mine = np.isin(channels, np.fromiter(wanted, dtype=np.int64, count=len(wanted)))
+    heads = heads[mine]
+    return ChunkRecords(
+        data, channels=channels[mine].astype(np.uint16),
+        sequences=np.ascontiguousarray(heads[:, 2:6]).view("<u4")[:, 0].astype(np.uint32),
+        log_times=np.ascontiguousarray(heads[:, 6:14]).view("<u8")[:, 0].astype(np.uint64),
+        publish_times=np.ascontiguousarray(heads[:, 14:22]).view("<u8")[:, 0].astype(np.uint64),
+        starts=at[mine] + _MESSAGE_HEADER.size, ends=np.array(ends, dtype=np.int64)[mine])
+
+
+def chunk_messages(chunk: Chunk, wanted: set[int]) -> Iterator[Message]:
+    """:func:`chunk_records`, message by message."""
+    return chunk_records(chunk, wanted).messages()
 
 
 # --------------------------------------------------------------------------- readers
@@ -290,8 +377,8 @@ class IndexedReader(ScanningReader):
         cat = self.catalogue
         consumers, built = build()
         try:
-            for message in guarded(indexed_messages(self.f, self.size, cat, set(consumers))):
-                consumers[message.channel_id].take(message)
+            for records in guarded(indexed_chunks(self.f, self.size, cat, set(consumers))):
+                records.feed(consumers)
             counted = sum(cat.counts.values()) == cat.message_count > 0
             if not counted or all(consumer.seen == cat.counts.get(cid, 0)
                                   for cid, consumer in consumers.items()):

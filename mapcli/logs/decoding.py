@@ -59,6 +59,7 @@ class ChannelDecoder:
     wrench: Getter | None
     pose: Getter | None
     stamp: StampGetter | None
+    fixed_floats: int | None = None  # standard-layout CDR: floats per message (cdr.read_many)
 
     def values(self, role: str) -> Getter | None:
         """The getter of a role: ``wrench``, or ``pose``/``goal`` (both poses)."""
@@ -107,19 +108,25 @@ def fixed_layout_cdr(message_encoding: str, schema: Schema | None,
     count = cdr.standard_layout(schema, message_encoding) if cdr.ENABLED else None
     if count is None:
         return None
-    real = ros2(message_encoding, schema, shape)
-    assert real is not None and real.stamp is not None
-    real_values, real_stamp = real.values("wrench" if count == 6 else "pose"), real.stamp
-    assert real_values is not None
+    real: list[ChannelDecoder] = []  # built on the first message the fast path hands on
 
     def slow(data: bytes) -> tuple[Any, ...]:
-        message = real.decode(data)
-        return (*real_values(message), real_stamp(message))
+        # (building mcap_ros2's decoder costs about 0.3 ms a channel, and most logs
+        # never need it; the schema already parsed to the standard definitions)
+        if not real:
+            built = ros2(message_encoding, schema, shape)
+            assert built is not None and built.stamp is not None
+            real.append(built)
+        decoder = real[0]
+        values, stamp = decoder.values("wrench" if count == 6 else "pose"), decoder.stamp
+        assert values is not None and stamp is not None
+        message = decoder.decode(data)
+        return (*values(message), stamp(message))
 
     pick: Getter = itemgetter(slice(0, count))
     return ChannelDecoder(name="fixed-layout cdr", decode=cdr.fixed_layout_reader(count, slow),
                           wrench=pick if count == 6 else None, pose=pick if count == 7 else None,
-                          stamp=itemgetter(count))
+                          stamp=itemgetter(count), fixed_floats=count)
 
 
 def ros2(message_encoding: str, schema: Schema | None, shape: Shape) -> ChannelDecoder | None:

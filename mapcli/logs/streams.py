@@ -22,6 +22,7 @@ from mcap.records import Message
 
 from mapcli import numbers
 from mapcli.errors import LogError, StreamError, TruncatedLogError
+from mapcli.logs import cdr
 from mapcli.logs.container import LISTED
 from mapcli.logs.decoding import (
     DecoderUnavailable,
@@ -88,12 +89,50 @@ class Sink:
 
 
 class Plan:
-    """How to decode one channel and which sinks its messages feed."""
+    """How to decode one channel and which sinks its messages feed.
 
-    def __init__(self, path: Path, topic: str, decode: Callable[[bytes], Any]) -> None:
+    ``fixed_floats``: the channel is standard-layout CDR with this many floats a message
+    and the only channel feeding its sinks, so a chunk's messages of it may be read at
+    once (:meth:`prepare`); None: one by one (:meth:`take`).
+    """
+
+    def __init__(self, path: Path, topic: str, decode: Callable[[bytes], Any],
+                 fixed_floats: int | None = None) -> None:
         self.path, self.topic, self.decode = path, topic, decode
+        self.fixed_floats = fixed_floats
         self.feeds: list[tuple[Sink, Getter, StampGetter | None]] = []
         self.seen = 0
+
+    def prepare(self, data: bytes, starts: np.ndarray, ends: np.ndarray,
+                log_times: np.ndarray) -> Callable[[], None] | None:
+        """Reads k messages of this channel at once, without feeding the sinks yet.
+
+        Args:
+            data: the chunk's records; message i is ``data[starts[i]:ends[i]]``.
+            starts, ends: int64 ndarrays of shape (k,).
+            log_times: uint64 ndarray of shape (k,), their log times.
+
+        Returns:
+            A function that feeds the sinks exactly as :meth:`take` of each message in
+            turn would (it cannot fail), or None if some message needs :meth:`take` (it
+            may be an error, and then it must be raised in file order).
+        """
+        if self.fixed_floats is None or (len(log_times) and int(log_times.max()) > _INT64_MAX):
+            return None
+        read = cdr.read_many(data, starts, ends, self.fixed_floats)
+        if read is None:
+            return None
+        values = read[0].tobytes()
+        stamps = read[1].astype(np.int64).tobytes()
+        t_log = log_times.astype(np.int64).tobytes()
+
+        def commit() -> None:
+            self.seen += len(starts)
+            for sink, _, _ in self.feeds:
+                sink.values.frombytes(values)
+                sink.t_log.frombytes(t_log)
+                sink.t_stamp.frombytes(stamps)
+        return commit
 
     def take(self, message: Message) -> None:
         self.seen += 1
@@ -156,7 +195,9 @@ def make_plans(cat: Catalogue, shapes: dict[int, Shape], path: Path,
         except SchemaUnusable as exc:
             raise StreamError(f"the schema of {label} cannot be parsed: {exc}", path=path,
                               hint=f"pass --{mine[0]}-topic to use another topic") from exc
-        plan = Plan(path, channel.topic, decoder.decode)
+        shared = sum(c.topic == channel.topic for c in cat.channels.values()) > 1
+        plan = Plan(path, channel.topic, decoder.decode,
+                    None if shared else decoder.fixed_floats)
         for role in mine:
             get = decoder.values(role)
             if (shape.wrench if role == "wrench" else shape.pose) is None or get is None:
