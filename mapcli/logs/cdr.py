@@ -19,9 +19,9 @@ UTF-8) goes to the real decoder, so errors stay the real decoder's errors.
 :mod:`mapcli.logs.decoding` lists it first among the decoders.
 
 :func:`read_many` reads the same fields of all of one channel's messages in a chunk
-at once with numpy (about 9 us a message less than one by one, most of an
-assess's ingest); it declines, and the messages are read one by one, unless every
-message is one the one-by-one reader would read itself and all carry the same frame id.
+at once with numpy (docs/performance.md, figure 5); it declines, and the messages are
+read one by one, unless every message is one the one-by-one reader would read itself
+and all carry the same frame id.
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 from mcap.records import Schema
 
+from mapcli.logs.container import gather
 from mapcli.logs.definitions import normalise_type, parse_definitions, standard_definitions
 
 _FLOATS = {"geometry_msgs/WrenchStamped": 6, "geometry_msgs/PoseStamped": 7}
@@ -120,7 +121,7 @@ def read_many(data: bytes, starts: np.ndarray, ends: np.ndarray, count: int
     buf = np.frombuffer(data, dtype=np.uint8)
     if not np.all(buf[starts + 1] & 1):                     # big-endian CDR somewhere
         return None
-    head = np.ascontiguousarray(buf[(starts + 4)[:, None] + np.arange(12)])   # (k, 12)
+    head = gather(buf, starts + 4, 12)                                        # (k, 12)
     sec = head.view("<i4")[:, 0].astype(np.int64)
     nanosec = head.view("<u4")[:, 1].astype(np.int64)
     frame_length = head.view("<u4")[:, 2]
@@ -131,13 +132,13 @@ def read_many(data: bytes, starts: np.ndarray, ends: np.ndarray, count: int
     if int(lengths.min()) < 4 + start + 8 * count:
         return None
     if length > 1:
-        frames = buf[(starts + 16)[:, None] + np.arange(length - 1)]          # (k, L - 1)
+        frames = gather(buf, starts + 16, length - 1)                         # (k, L - 1)
         if not np.all(frames == frames[0]):
             return None
         try:
             frames[0].tobytes().decode("utf-8")
         except UnicodeDecodeError:
             return None
-    raw = np.ascontiguousarray(buf[(starts + 4 + start)[:, None] + np.arange(8 * count)])
+    raw = gather(buf, starts + 4 + start, 8 * count)
     values = raw.view("<f8").astype(np.float64)                               # (k, count)
     return values, sec * 1_000_000_000 + nanosec

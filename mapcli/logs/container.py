@@ -297,7 +297,26 @@ class ChunkRecords:
 
 
 _BATCH_MIN = 8  # messages in a chunk below which reading them one by one is as fast
-_HEADER_BYTES = np.arange(_MESSAGE_HEADER.size)
+_GATHER_ROWS = 4096  # rows per block of gather(): its index arrays stay below 2 MiB
+
+
+def gather(buf: np.ndarray, offsets: np.ndarray, width: int) -> np.ndarray:
+    """``buf[o:o + width]`` for each offset, as a uint8 ndarray of shape (k, width).
+
+    Args:
+        buf: uint8 ndarray of shape (n,), the bytes.
+        offsets: int64 ndarray of shape (k,); every ``o + width <= n``.
+        width: bytes per row.
+
+    Gathered in blocks of :data:`_GATHER_ROWS` rows, so that a chunk of many messages
+    costs memory for its result only (fancy indexing builds an int64 index per byte).
+    """
+    out = np.empty((len(offsets), width), dtype=np.uint8)
+    columns = np.arange(width)
+    for first in range(0, len(offsets), _GATHER_ROWS):
+        block = offsets[first:first + _GATHER_ROWS]
+        out[first:first + len(block)] = buf[block[:, None] + columns]
+    return out
 
 
 def chunk_records(chunk: Chunk, wanted: set[int]) -> ChunkRecords:
@@ -333,7 +352,7 @@ def chunk_records(chunk: Chunk, wanted: set[int]) -> ChunkRecords:
             bodies.append(body)
             ends.append(pos)
     at = np.array(bodies, dtype=np.int64)
-    heads = np.frombuffer(data, dtype=np.uint8)[at[:, None] + _HEADER_BYTES]   # (k, 22)
+    heads = gather(np.frombuffer(data, dtype=np.uint8), at, _MESSAGE_HEADER.size)  # (k, 22)
     channels = np.ascontiguousarray(heads[:, 0:2]).view("<u2")[:, 0]
     mine = np.isin(channels, np.fromiter(wanted, dtype=np.int64, count=len(wanted)))
     heads = heads[mine]
