@@ -17,7 +17,8 @@ Two settings of Python's bytecode cache, both reported:
 * ``as this VM runs it``: this VM sets ``PYTHONDONTWRITEBYTECODE=1`` and
   mapcli is an editable install, so each run compiles mapcli's own sources.
 
-Then the import-time profile (``python -X importtime``) of one assess run,
+Then the import-time profile (``python -X importtime``) of one assess run and the time
+typer takes to build the command line (figure 3c, in this process),
 summarised by top-level package, and the check that scikit-learn and
 matplotlib are not imported.
 
@@ -40,6 +41,7 @@ import re
 import subprocess
 import sys
 import tempfile
+import time
 from collections import defaultdict
 from pathlib import Path
 
@@ -156,6 +158,25 @@ def import_profile(assess: list[str], env: dict[str, str]) -> str:
                met(not heavy), "`python -X importtime -m mapcli assess -m MODEL LOG`")
 
 
+def cli_build(rounds: int = 7) -> str:
+    """Figure 3c: what typer spends building mapcli's command line, which every run pays
+    (``typer.main.get_command`` reads each command's parameters from its annotations)."""
+    import typer.main
+
+    from mapcli.cli import app
+
+    times = []
+    for _ in range(rounds):
+        started = time.perf_counter()
+        typer.main.get_command(app)
+        times.append(time.perf_counter() - started)
+    print(f"typer builds the command line: median {median(times) * 1e3:.1f} ms "
+          f"(min {min(times) * 1e3:.1f}) over {rounds}, in this process")
+    return row("3c. typer builds the command line (every run pays it)", "(part of 3)",
+               f"median {median(times) * 1e3:.1f} ms of {rounds}", "-",
+               "`python benchmarks/bench_assess.py`")
+
+
 def batch(model: Path, rounds: int, count: int) -> str:
     logs = task_logs(model, count)
     mapcli_bin = Path(sys.executable).with_name("mapcli")
@@ -194,6 +215,7 @@ def main() -> None:
     model = ensure_model(args.model)
     print(f"model: {model}; logs from {model_dataset(model).parent.relative_to(REPO)}")
     rows = latency(model, args.rounds)
+    rows.append(cli_build())
     print()
     rows.append(batch(model, args.batch_rounds, args.batch))
     print()

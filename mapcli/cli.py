@@ -20,7 +20,10 @@ commands that work through several logs; ``--quiet`` (before or after the
 command name) leaves only errors and results.
 """
 
-from __future__ import annotations
+# No ``from __future__ import annotations`` here, unlike the rest of mapcli: typer reads
+# every command's parameters on every run, and string annotations make it eval each one
+# (with its typer.Option(...) call) again: about 20 ms of each `mapcli assess` process
+# (docs/performance.md, section 3).
 
 import json
 import os
