@@ -180,3 +180,19 @@ def test_assess_with_the_default_kind_fits_no_gp_and_imports_no_scipy() -> None:
                          text=True, check=False)
     result = [line for line in out.stdout.splitlines() if line.startswith("RESULT")]
     assert result == ["RESULT 0 0 -"], out.stdout + out.stderr
+
+
+def test_the_command_line_annotations_are_evaluated_once_not_on_every_run() -> None:
+    """typer reads every command's parameters on every run; string annotations (``from
+    __future__ import annotations``) make it eval each one again, about 20 ms of each
+    `mapcli assess` process (docs/performance.md, section 3). mapcli.cli keeps them
+    evaluated."""
+    import typer.main
+
+    from mapcli import cli
+
+    command = typer.main.get_command(cli.app)
+    assert "assess" in command.commands  # type: ignore[attr-defined]
+    for name in ("assess", "train", "fit_demo", "ingest"):
+        annotations = getattr(cli, name).__annotations__
+        assert annotations and not any(isinstance(a, str) for a in annotations.values()), name
