@@ -240,38 +240,53 @@ def test_reading_many_at_once_declines_what_one_by_one_would_hand_on(tmp_path: P
     assert cdr.read_many(*laid_out([not_utf8] * 3), 6) is None
 
 
-@pytest.mark.parametrize("chunk_size", [256, 4096, 1 << 22])
-def test_read_log_reads_whole_chunks_at_once_and_the_same_values(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, chunk_size: int) -> None:
+def batches(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, int]]:
+    """From now on, (topic, messages) of each chunk a channel's Plan reads at once."""
     from mapcli.logs.streams import Plan
 
-    demo = make_arrays(n_wrench=400, n_pose=50, seed=12)
-    path = write_ros2_log(tmp_path / "run.mcap", **demo.kwargs(), chunk_size=chunk_size)
-    shipped = Plan.prepare
-    batches: list[int] = []
+    shipped, seen = Plan.prepare, []
 
     def counted(self: Plan, *args: Any) -> Any:
         commit = shipped(self, *args)
         if commit is not None:
-            batches.append(len(args[1]))
+            seen.append((self.topic, len(args[1])))
         return commit
 
     monkeypatch.setattr(Plan, "prepare", counted)
-    fast = read_log(path)
+    return seen
+
+
+def fast_and_slow(path: Path, monkeypatch: pytest.MonkeyPatch, **options: Any
+                  ) -> tuple[Any, Any]:
+    """``read_log`` with the fast path, then without it (left off): the wrench and pose
+    arrays must be the same bytes."""
+    fast = read_log(path, **options)
     monkeypatch.setattr(cdr, "ENABLED", False)
-    slow = read_log(path)
+    slow = read_log(path, **options)
     for role in ("wrench", "pose"):
         a, b = getattr(fast, role), getattr(slow, role)
         assert a.t_ns.tobytes() == b.t_ns.tobytes()
         assert a.values.tobytes() == b.values.tobytes()
-        assert a.raw_count == b.raw_count
+    return fast, slow
+
+
+@pytest.mark.parametrize("chunk_size", [256, 4096, 1 << 22])
+def test_read_log_reads_whole_chunks_at_once_and_the_same_values(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, chunk_size: int) -> None:
+    demo = make_arrays(n_wrench=400, n_pose=50, seed=12)
+    path = write_ros2_log(tmp_path / "run.mcap", **demo.kwargs(), chunk_size=chunk_size)
+    batched = batches(monkeypatch)
+    fast, slow = fast_and_slow(path, monkeypatch)
+    for role in ("wrench", "pose"):
+        assert getattr(fast, role).raw_count == getattr(slow, role).raw_count
     assert fast.warnings == slow.warnings
+    sizes = [k for _, k in batched]
     # a chunk of fewer than 8 messages (256 bytes hold 2-3) is read one by one; bigger
     # ones at once, a channel at a time
     if chunk_size == 256:
-        assert batches == []
+        assert sizes == []
     else:
-        assert sum(batches) > 400 and max(batches) > 8
+        assert sum(sizes) > 400 and max(sizes) > 8
 
 
 def encoded(tmp_path: Path, type_name: str, rows: np.ndarray, frame: str) -> list[bytes]:
@@ -312,8 +327,6 @@ def raw_log(path: Path, channels: list[tuple[str, str, list[tuple[int, bytes]]]]
 
 def test_a_topic_on_two_channels_is_read_one_by_one_in_file_order(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from mapcli.logs.streams import Plan
-
     arrays = make_arrays(n_wrench=40, n_pose=20, seed=5)
     wrench = encoded(tmp_path, WRENCH, arrays.wrench, "ft")
     pose = encoded(tmp_path, POSE, arrays.pose, "base")
@@ -322,25 +335,10 @@ def test_a_topic_on_two_channels_is_read_one_by_one_in_file_order(
         ("/wrench", WRENCH, [(t0 + 10**7 * (2 * i), m) for i, m in enumerate(wrench[:20])]),
         ("/wrench", WRENCH, [(t0 + 10**7 * (2 * i + 1), m) for i, m in enumerate(wrench[20:])]),
         ("/pose", POSE, [(t0 + 2 * 10**7 * i, m) for i, m in enumerate(pose)])])
-    shipped = Plan.prepare
-    batched: list[str] = []
-
-    def counted(self: Plan, *args: Any) -> Any:
-        commit = shipped(self, *args)
-        if commit is not None:
-            batched.append(self.topic)
-        return commit
-
-    monkeypatch.setattr(Plan, "prepare", counted)
-    fast = read_log(path, time_base="log")
+    batched = batches(monkeypatch)
+    fast, _ = fast_and_slow(path, monkeypatch, time_base="log")
     assert batched == []  # the wrench channels share their sink: the chunk goes one by one
-    monkeypatch.setattr(cdr, "ENABLED", False)
-    slow = read_log(path, time_base="log")
     assert fast.wrench.raw_count == 40
-    for role in ("wrench", "pose"):
-        a, b = getattr(fast, role), getattr(slow, role)
-        assert a.t_ns.tobytes() == b.t_ns.tobytes()
-        assert a.values.tobytes() == b.values.tobytes()
 
 
 def test_a_log_time_past_2262_in_a_chunk_read_at_once_is_the_one_by_one_error(
@@ -381,9 +379,4 @@ def test_gather_in_blocks_is_plain_fancy_indexing(tmp_path: Path,
     # and a whole log read through small blocks gives the one-by-one arrays
     demo = make_arrays(n_wrench=300, n_pose=30, seed=13)
     path = write_ros2_log(tmp_path / "run.mcap", **demo.kwargs(), chunk_size=1 << 22)
-    fast = read_log(path)
-    monkeypatch.setattr(cdr, "ENABLED", False)
-    slow = read_log(path)
-    for role in ("wrench", "pose"):
-        assert getattr(fast, role).values.tobytes() == getattr(slow, role).values.tobytes()
-        assert getattr(fast, role).t_ns.tobytes() == getattr(slow, role).t_ns.tobytes()
+    fast_and_slow(path, monkeypatch)

@@ -750,7 +750,7 @@ def test_the_struct_chunk_walk_yields_what_mcaps_breakup_chunk_yields(
     from mcap.records import Chunk, Message
     from mcap.stream_reader import breakup_chunk
 
-    from mapcli.logs.container import chunk_messages
+    from mapcli.logs.container import chunk_records
 
     path = write_ros2_log(tmp_path / "run.mcap", **make_arrays(seed=4).kwargs(),
                           compression=compression, chunk_size=2048)
@@ -764,7 +764,7 @@ def test_the_struct_chunk_walk_yields_what_mcaps_breakup_chunk_yields(
             chunk = Chunk.read(ReadDataStream(f))
             theirs = [r for r in breakup_chunk(chunk, validate_crc=True)
                       if isinstance(r, Message) and r.channel_id in wanted]
-            ours = list(chunk_messages(chunk, wanted))
+            ours = list(chunk_records(chunk, wanted).messages())
             assert ours == theirs
             walked, mcap_messages = walked + len(ours), mcap_messages + len(theirs)
         assert walked == mcap_messages > 0
@@ -772,4 +772,4 @@ def test_the_struct_chunk_walk_yields_what_mcaps_breakup_chunk_yields(
     if raw is not None:   # a record whose length runs past the chunk's end
         cut = replace(chunk, data=raw[:-5], uncompressed_size=len(raw) - 5, uncompressed_crc=0)
         with pytest.raises(ValueError, match="past its chunk's end"):
-            list(chunk_messages(cut, wanted))
+            list(chunk_records(cut, wanted).messages())

@@ -364,11 +364,6 @@ def chunk_records(chunk: Chunk, wanted: set[int]) -> ChunkRecords:
         starts=at[mine] + _MESSAGE_HEADER.size, ends=np.array(ends, dtype=np.int64)[mine])
 
 
-def chunk_messages(chunk: Chunk, wanted: set[int]) -> Iterator[Message]:
-    """:func:`chunk_records`, message by message."""
-    return chunk_records(chunk, wanted).messages()
-
-
 # --------------------------------------------------------------------------- readers
 
 

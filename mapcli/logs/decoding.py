@@ -16,6 +16,7 @@ import json
 from collections.abc import Callable
 from contextlib import redirect_stderr
 from dataclasses import dataclass
+from functools import cache
 from operator import attrgetter, itemgetter
 from typing import Any
 
@@ -108,16 +109,17 @@ def fixed_layout_cdr(message_encoding: str, schema: Schema | None,
     count = cdr.standard_layout(schema, message_encoding) if cdr.ENABLED else None
     if count is None:
         return None
-    real: list[ChannelDecoder] = []  # built on the first message the fast path hands on
+    @cache
+    def real() -> ChannelDecoder:
+        # built on the first message the fast path hands on: mcap_ros2's decoder costs
+        # about 0.3 ms a channel, and most logs never need it (the schema already parsed
+        # to the standard definitions)
+        built = ros2(message_encoding, schema, shape)
+        assert built is not None and built.stamp is not None
+        return built
 
     def slow(data: bytes) -> tuple[Any, ...]:
-        # (building mcap_ros2's decoder costs about 0.3 ms a channel, and most logs
-        # never need it; the schema already parsed to the standard definitions)
-        if not real:
-            built = ros2(message_encoding, schema, shape)
-            assert built is not None and built.stamp is not None
-            real.append(built)
-        decoder = real[0]
+        decoder = real()
         values, stamp = decoder.values("wrench" if count == 6 else "pose"), decoder.stamp
         assert values is not None and stamp is not None
         message = decoder.decode(data)

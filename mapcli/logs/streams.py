@@ -123,7 +123,7 @@ class Plan:
         if read is None:
             return None
         values = read[0].tobytes()
-        stamps = read[1].astype(np.int64).tobytes()
+        stamps = read[1].tobytes()
         t_log = log_times.astype(np.int64).tobytes()
 
         def commit() -> None:
