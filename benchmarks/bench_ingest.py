@@ -13,9 +13,11 @@ Three readers of the same file, interleaved round by round in one process:
 
 and ``mapcli ingest`` as a library call (read + resampling to 100 steps).
 The arrays of the fast path and of the real decoder are compared bit for bit
-on the benchmark log and, with ``--check``, on every sample log.
+on the benchmark log and, with ``--check``, on every sample log (and every ``.mcap``
+under each ``--check-dir``); ``--check`` also compares read_log with its chunks'
+messages found from their message indexes against every record walked.
 
-    python benchmarks/bench_ingest.py [--check] [--workdir /tmp/mapcli-bench]
+    python benchmarks/bench_ingest.py [--check [--check-dir DIR ...]] [--workdir DIR]
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from _common import SAMPLE_LOGS, interleaved, median, met, print_machine, ratio,
 from logs_for_bench import write_log
 
 from mapcli.ingest import IngestSettings, ingest
-from mapcli.logs import cdr, decoding, read_log
+from mapcli.logs import cdr, container, decoding, read_log
 
 TARGET = 1.20
 
@@ -42,6 +44,15 @@ def read_both(path: Path) -> tuple[object, object]:
     finally:
         cdr.ENABLED = True
     return fast, real
+
+
+def read_walked(path: Path) -> object:
+    """read_log with every chunk walked record by record (its message indexes unused)."""
+    try:
+        container.USE_MESSAGE_INDEXES = False
+        return read_log(path)
+    finally:
+        container.USE_MESSAGE_INDEXES = True
 
 
 def same(a: object, b: object) -> bool:
@@ -70,22 +81,32 @@ def check_all(extra: list[Path]) -> str:
         return fast
 
     differ = []
+    walk_differs = []
     decoding.DECODERS[0] = counting
     try:
         for p in logs:
             current[:] = [p]
-            if not same(*read_both(p)):
+            fast, real = read_both(p)
+            if not same(fast, real):
                 differ.append(str(p))
+            if not same(fast, read_walked(p)):
+                walk_differs.append(str(p))
     finally:
         decoding.DECODERS[0] = real_fast
     for p in differ:
         print(f"DIFFERENT: {p}")
+    for p in walk_differs:
+        print(f"DIFFERENT WHEN WALKED: {p}")
     print(f"fast path vs real decoder: {len(logs) - len(differ)} of {len(logs)} logs give "
           "bit-identical time, value and goal arrays and the same warnings; the fast path "
           f"took at least one channel in {len(accelerated)} of them")
-    return row("5c. fast path = real decoder", "identical arrays on every sample log",
-               f"{len(logs) - len(differ)}/{len(logs)} logs bit-identical (the fast path ran "
-               f"on {len(accelerated)} of them)", met(not differ),
+    print(f"messages found from the message indexes vs every record walked: "
+          f"{len(logs) - len(walk_differs)} of {len(logs)} logs give bit-identical arrays")
+    differ += walk_differs
+    return row("5c. fast path = real decoder; message indexes = walk",
+               "identical arrays on every sample log",
+               f"{len(logs) - len(set(differ))}/{len(logs)} logs bit-identical both ways (the "
+               f"fast path ran on {len(accelerated)} of them)", met(not differ),
                "`python benchmarks/bench_ingest.py --check`")
 
 
@@ -96,6 +117,8 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=15)
     parser.add_argument("--check", action="store_true",
                         help="also compare fast path and real decoder on every sample log")
+    parser.add_argument("--check-dir", type=Path, action="append", default=[],
+                        help="with --check: also every .mcap under this folder")
     args = parser.parse_args()
     print_machine(f"Figure 5: ingest of a {args.seconds} s log, F/T 1 kHz + pose 100 Hz")
     path = write_log(args.workdir, args.seconds)
@@ -135,7 +158,8 @@ def main() -> None:
                             f"{r:.2f}x", met(r <= TARGET),
                             f"`python benchmarks/bench_ingest.py --seconds {args.seconds}`"))
     if args.check:
-        rows.append(check_all([path]))
+        rows.append(check_all([path] + [p for d in args.check_dir
+                                        for p in sorted(d.glob("**/*.mcap"))]))
     print()
     print(row("figure", "target", "measured", "met", "command"))
     print("\n".join(rows))

@@ -773,3 +773,94 @@ def test_the_struct_chunk_walk_yields_what_mcaps_breakup_chunk_yields(
         cut = replace(chunk, data=raw[:-5], uncompressed_size=len(raw) - 5, uncompressed_crc=0)
         with pytest.raises(ValueError, match="past its chunk's end"):
             list(chunk_records(cut, wanted).messages())
+
+
+def chunks_and_indexes(path: Path) -> list[tuple[object, bytes, set[int]]]:
+    """``(chunk, message index bytes, every channel id)`` for each chunk of an indexed log."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.reader import make_reader
+    from mcap.records import Chunk
+
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+        assert summary is not None
+        out = []
+        for index in summary.chunk_indexes:
+            f.seek(index.chunk_start_offset + 9)
+            chunk = Chunk.read(ReadDataStream(f))
+            block = f.read(index.message_index_length)
+            out.append((chunk, block, set(summary.channels)))
+    return out
+
+
+def same_records(a: object, b: object) -> bool:
+    names = ("channels", "sequences", "log_times", "publish_times", "starts", "ends")
+    return all(getattr(a, n).dtype == getattr(b, n).dtype
+               and np.array_equal(getattr(a, n), getattr(b, n)) for n in names)
+
+
+@pytest.mark.parametrize("writer", ["mcap_ros2 zstd", "mcap_ros2 none", "rosbags"])
+def test_the_message_indexes_find_the_records_the_walk_finds(tmp_path: Path,
+                                                              writer: str) -> None:
+    """Where a chunk's message indexes check out, the messages are found from them
+    (no record-by-record walk) and are exactly the ones the walk finds: logs of the
+    mcap_ros2 writer (several chunks) and of rosbags (an independent writer)."""
+    from mapcli.logs.container import _listed_spans, chunk_records, listed_offsets
+
+    arrays = make_arrays(seed=5).kwargs()
+    if writer == "rosbags":
+        path = resolve_log_path(write_rosbags_log(tmp_path / "bag", **arrays))
+    else:
+        path = write_ros2_log(tmp_path / "run.mcap", **arrays,
+                              compression=writer.split()[1], chunk_size=2048)
+    chunks = chunks_and_indexes(path)
+    assert len(chunks) >= (1 if writer == "rosbags" else 4)
+    for chunk, block, wanted in chunks:
+        listed = listed_offsets(block)
+        assert listed is not None
+        walked = chunk_records(chunk, wanted)
+        assert _listed_spans(chunk_records(chunk, set()).data, listed) is not None
+        assert len(walked.channels) == len(listed) > 0
+        assert same_records(chunk_records(chunk, wanted, listed), walked)
+
+
+def test_message_indexes_that_do_not_match_the_records_change_nothing(
+        tmp_path: Path) -> None:
+    """A channel's index left out: its messages are found by walking the stretches
+    between the listed ones; an offset off by one byte, past the end or listed twice,
+    or a cut index block: the chunk is walked record by record. The records are always
+    the walk's."""
+    from mapcli.logs.container import _listed_spans, _walk, chunk_records, listed_offsets
+
+    path = write_ros2_log(tmp_path / "run.mcap", **make_arrays(seed=6).kwargs(),
+                          compression="none", chunk_size=1 << 20)
+    [(chunk, block, wanted)] = chunks_and_indexes(path)
+    walked = chunk_records(chunk, wanted)
+    data = walked.data
+    listed = listed_offsets(block)
+    assert listed is not None and len(np.unique(walked.channels)) >= 2
+
+    first = struct.unpack_from("<Q", block, 1)[0] + 9  # the first channel's record, dropped
+    partial = listed_offsets(block[first:])
+    assert partial is not None and 0 < len(partial) < len(listed)
+    assert _listed_spans(data, partial) is not None  # the other channel's: walked between
+    assert same_records(chunk_records(chunk, wanted, partial), walked)
+
+    shifted, beyond = listed.copy(), listed.copy()
+    shifted[len(listed) // 2] += 1
+    beyond[-1] = len(data)
+    schema = np.concatenate(([0], listed))  # the chunk's first record, a Schema record
+    assert data[0] != 0x05
+    for wrong in (shifted, beyond, np.sort(np.append(listed, listed[3])), schema):
+        assert _listed_spans(data, wrong) is None
+        assert same_records(chunk_records(chunk, wanted, wrong), walked)
+    with pytest.raises(ValueError, match="past byte"):  # a stretch that ends mid-record
+        _walk(data, 0, int(listed[0]) + 1, len(data))
+    doubled = bytearray(block)
+    doubled[first + 9 + 6 + 8: first + 9 + 6 + 16] = block[9 + 6 + 8: 9 + 6 + 16]
+    assert listed_offsets(bytes(doubled)) is None          # an offset listed twice
+    assert listed_offsets(block[:-3]) is None              # a cut block
+    miscounted = bytearray(block)  # a records length that disagrees with the record's
+    miscounted[11:15] = struct.pack("<I", struct.unpack_from("<I", block, 11)[0] - 16)
+    assert listed_offsets(bytes(miscounted)) is None
+    assert listed_offsets(b"") is None

@@ -41,6 +41,9 @@ from mapcli.logs.shapes import recognised, shape_from_json_messages, shape_from_
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 LISTED = 12  # names in one error message
+USE_MESSAGE_INDEXES = True
+"""Find a chunk's messages from its message indexes where they check out (else walk its
+records one by one); benchmarks/bench_ingest.py --check compares both ways."""
 
 Built = TypeVar("Built")
 
@@ -218,12 +221,16 @@ def indexed_chunks(f: IO[bytes], size: int, cat: Catalogue,
         start, length = index.chunk_start_offset, index.chunk_length
         if not (len(MCAP_MAGIC) <= start and length > 9 and start + length <= size):
             raise ValueError(f"chunk index points outside the file ({start}+{length})")
+        indexes = index.message_index_length if USE_MESSAGE_INDEXES else 0
+        if not 0 <= indexes <= size - start - length:
+            indexes = 0  # message indexes past the file's end: walk the chunk instead
         f.seek(start)
-        raw = f.read(length)
+        raw = f.read(length + indexes)
         if raw[0] != Opcode.CHUNK or struct.unpack_from("<Q", raw, 1)[0] != length - 9:
             raise ValueError(f"chunk index points at no chunk (byte {start})")
-        chunk = Chunk.read(ReadDataStream(io.BytesIO(memoryview(raw)[9:])))
-        yield chunk_records(plausible(chunk), wanted)
+        chunk = Chunk.read(ReadDataStream(io.BytesIO(memoryview(raw)[9:length])))
+        yield chunk_records(plausible(chunk), wanted,
+                            listed_offsets(memoryview(raw)[length:]) if indexes else None)
 
 
 def indexed_messages(f: IO[bytes], size: int, cat: Catalogue,
@@ -319,25 +326,56 @@ def gather(buf: np.ndarray, offsets: np.ndarray, width: int) -> np.ndarray:
     return out
 
 
-def chunk_records(chunk: Chunk, wanted: set[int]) -> ChunkRecords:
-    """The Message records of ``wanted`` channels in one chunk, in order.
+def listed_offsets(block: bytes | memoryview) -> np.ndarray | None:
+    """The offsets of the Message records a chunk's MessageIndex records list.
 
-    The chunk's bytes come from mcap's own decompression and CRC check
-    (``get_chunk_data_stream``); its records are then walked with ``struct`` where
-    mcap's ``breakup_chunk`` parses every record field by field through a byte stream
-    (about 20 us a message, half of an assess's ingest), and the message headers read
-    with numpy. Records other than messages (schemas, channels: the summary already
-    gave them; unknown opcodes) are skipped by their length, as ``breakup_chunk`` skips
-    unknown ones. Raises ValueError on a record that runs past the chunk's end or a
-    message shorter than its header.
+    Args:
+        block: the bytes that follow a chunk in the file, ``message_index_length`` of
+            them (its ChunkIndex says how many): MessageIndex records, one per channel.
+
+    Returns:
+        int64 ndarray of shape (k,), sorted, each an offset into the chunk's
+        decompressed records; None when the block is not a run of well-formed records
+        or lists an offset twice (the chunk is then walked record by record).
     """
-    stream, size = get_chunk_data_stream(chunk, validate_crc=True)
-    data = stream.read(size)
+    header = _RECORD_HEADER.unpack_from
+    parts = []
+    pos = 0
+    while pos < len(block):
+        if len(block) - pos < _RECORD_HEADER.size:
+            return None
+        opcode, length = header(block, pos)
+        body = pos + _RECORD_HEADER.size
+        pos = body + length
+        if pos > len(block):
+            return None
+        if opcode == Opcode.MESSAGE_INDEX:
+            if length < 6:
+                return None
+            listed = struct.unpack_from("<I", block, body + 2)[0]  # after the channel id
+            if listed % 16 or 6 + listed != length:
+                return None
+            parts.append(np.frombuffer(block, dtype="<u8", count=listed // 8,
+                                       offset=body + 6)[1::2])  # (log time, offset) pairs
+    if not parts:
+        return None
+    offsets = np.sort(np.concatenate(parts))
+    if offsets[-1] >= 1 << 62 or np.any(offsets[1:] == offsets[:-1]):
+        return None
+    return offsets.astype(np.int64)
+
+
+def _walk(data: bytes, pos: int, stop: int, size: int) -> tuple[list[int], list[int]]:
+    """Walks the records in ``data[pos:stop]``; returns the messages' body starts and ends.
+
+    Raises ValueError on a record that runs past ``size`` (the chunk's end) or a message
+    shorter than its header, and on a record that runs past ``stop`` (a stretch between
+    two listed messages that does not end where the next one starts).
+    """
     header = _RECORD_HEADER.unpack_from
     bodies: list[int] = []
     ends: list[int] = []
-    pos = 0
-    while pos < size:
+    while pos < stop:
         if size - pos < _RECORD_HEADER.size:
             raise ValueError(f"a chunk ends inside a record header (byte {pos} of {size})")
         opcode, length = header(data, pos)
@@ -351,7 +389,74 @@ def chunk_records(chunk: Chunk, wanted: set[int]) -> ChunkRecords:
                                  "header")
             bodies.append(body)
             ends.append(pos)
-    at = np.array(bodies, dtype=np.int64)
+    if pos != stop:
+        raise ValueError(f"a record runs past byte {stop} of its chunk")
+    return bodies, ends
+
+
+def _listed_spans(data: bytes, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The message bodies' starts and ends (int64, shape (k,)) of a chunk, from the
+    offsets its message indexes list, checked: each listed offset must hold a Message
+    record that ends at or before the next, and the records between them (schemas,
+    channels, messages the indexes leave out) are walked and must end exactly where
+    the next listed one starts. None when any check fails."""
+    size = len(data)
+    if offsets[0] < 0 or offsets[-1] > size - _RECORD_HEADER.size - _MESSAGE_HEADER.size:
+        return None
+    buf = np.frombuffer(data, dtype=np.uint8)
+    if np.any(buf[offsets] != Opcode.MESSAGE):
+        return None
+    lengths = gather(buf, offsets + 1, 8).view("<u8")[:, 0]
+    if np.any(lengths < _MESSAGE_HEADER.size) or np.any(lengths > size):
+        return None
+    bodies = offsets + _RECORD_HEADER.size
+    ends = bodies + lengths.astype(np.int64)
+    if ends[-1] > size or np.any(ends[:-1] > offsets[1:]):
+        return None
+    gap_starts = np.concatenate(([0], ends))
+    gap_stops = np.concatenate((offsets, [size]))
+    found_bodies: list[int] = []
+    found_ends: list[int] = []
+    for start, stop in zip(gap_starts[gap_starts < gap_stops].tolist(),
+                           gap_stops[gap_starts < gap_stops].tolist(), strict=True):
+        try:
+            more_bodies, more_ends = _walk(data, start, stop, size)
+        except ValueError:
+            return None
+        found_bodies += more_bodies
+        found_ends += more_ends
+    if found_bodies:
+        bodies = np.concatenate((bodies, np.array(found_bodies, dtype=np.int64)))
+        ends = np.concatenate((ends, np.array(found_ends, dtype=np.int64)))
+        order = np.argsort(bodies, kind="stable")
+        bodies, ends = bodies[order], ends[order]
+    return bodies, ends
+
+
+def chunk_records(chunk: Chunk, wanted: set[int],
+                  listed: np.ndarray | None = None) -> ChunkRecords:
+    """The Message records of ``wanted`` channels in one chunk, in order.
+
+    The chunk's bytes come from mcap's own decompression and CRC check
+    (``get_chunk_data_stream``). Where the chunk's message indexes are given
+    (``listed``, from :func:`listed_offsets`) and check out against the records
+    (:func:`_listed_spans`), the messages are found from them with numpy; else the
+    records are walked one by one with ``struct`` (mcap's ``breakup_chunk`` parses
+    every record field by field through a byte stream, about 20 us a message). Both
+    find the same records: the listed offsets are only used where the walk would land
+    on them. The message headers are read with numpy. Records other than messages
+    (schemas, channels: the summary already gave them; unknown opcodes) are skipped by
+    their length, as ``breakup_chunk`` skips unknown ones. Raises ValueError on a record
+    that runs past the chunk's end or a message shorter than its header.
+    """
+    stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+    data = stream.read(size)
+    spans = _listed_spans(data, listed) if listed is not None else None
+    if spans is None:
+        bodies, ends = _walk(data, 0, size, size)
+        at, end_at = np.array(bodies, dtype=np.int64), np.array(ends, dtype=np.int64)
+    else:
+        at, end_at = spans
     heads = gather(np.frombuffer(data, dtype=np.uint8), at, _MESSAGE_HEADER.size)  # (k, 22)
     channels = np.ascontiguousarray(heads[:, 0:2]).view("<u2")[:, 0]
     mine = np.isin(channels, np.fromiter(wanted, dtype=np.int64, count=len(wanted)))
@@ -361,7 +466,7 @@ def chunk_records(chunk: Chunk, wanted: set[int]) -> ChunkRecords:
         sequences=np.ascontiguousarray(heads[:, 2:6]).view("<u4")[:, 0].astype(np.uint32),
         log_times=np.ascontiguousarray(heads[:, 6:14]).view("<u8")[:, 0].astype(np.uint64),
         publish_times=np.ascontiguousarray(heads[:, 14:22]).view("<u8")[:, 0].astype(np.uint64),
-        starts=at[mine] + _MESSAGE_HEADER.size, ends=np.array(ends, dtype=np.int64)[mine])
+        starts=at[mine] + _MESSAGE_HEADER.size, ends=end_at[mine])
 
 
 # --------------------------------------------------------------------------- readers
