@@ -317,6 +317,48 @@ def test_predict_is_gp_regression() -> None:
         model.predict(new, 0, return_std=True, return_cov=True)
 
 
+def test_predictions_at_inputs_seen_before_are_reused_and_never_stale(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A model keeps each axis's projection for the last inputs it predicted at (the
+    features and the reasons of a run both predict there): asking again costs no kernel
+    evaluation, and after other inputs every prediction is a fresh model's, bit for bit."""
+    from mapcli.model.numerics import single_threaded_blas
+
+    with single_threaded_blas():  # reproducible bits, as every caller of predict holds
+        check_reuse(monkeypatch)
+
+
+def check_reuse(monkeypatch: pytest.MonkeyPatch) -> None:
+    t, position, q, wrench = snap_fit_run(40)
+    scaling = InputScaling.from_demo(t, position)
+    model = WrenchModel.fit(t, position, q, wrench, scaling, jobs=1, axes=("fx", "fz"))
+    a = embed_inputs(t[::2] + 0.01, position[::2], q[::2], scaling)
+    b = embed_inputs(t[1::2] - 0.01, position[1::2], q[1::2], scaling)
+
+    def fresh(inputs: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        other = WrenchModel.fit(t, position, q, wrench, scaling, jobs=1, axes=("fx", "fz"))
+        return other.predict(inputs, k, return_std=True, noise=True)
+
+    expected = {(name, k): fresh(x, k) for name, x in (("a", a), ("b", b)) for k in (0, 1)}
+    for k in (0, 1):  # the first prediction of an axis also factors its covariance
+        model.predict(model.inputs, k)
+    calls = []
+    correlation = KERNEL.correlation
+    monkeypatch.setattr(type(KERNEL), "correlation",
+                        staticmethod(lambda d2, theta1: calls.append(1) or correlation(d2, theta1)))
+    for name, x in (("a", a), ("a", np.array(a)), ("b", b), ("a", a)):
+        for k in (0, 1):
+            before = len(calls)
+            mean_only = model.predict(x, k)
+            mean, sd = model.predict(x, k, return_std=True, noise=True)
+            assert len(calls) - before <= 1  # the second call reused the projection
+            assert np.array_equal(mean_only, mean)
+            assert np.array_equal(mean, expected[name, k][0])
+            assert np.array_equal(sd, expected[name, k][1])
+    assert len(calls) == 2 * 3  # a, b, a again: one kernel evaluation per axis each
+    # (the second "a" is an equal copy: the inputs are compared by value)
+
+
 def test_payload_round_trip() -> None:
     from mapcli.errors import ModelError
 

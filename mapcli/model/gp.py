@@ -249,9 +249,8 @@ class WrenchModel:
         if return_std and return_cov:
             raise ValueError("at most one of return_std and return_cov can be requested")
         gp = self.axes[k]
-        lower_inv, beta = self._solved(k)
-        cross = gp.theta0 * KERNEL.correlation(self._cross_distances(inputs), gp.theta1)
-        v = lower_inv @ cross                                                   # (N, M)
+        beta = self._solved(k)[1]
+        v = self._projected(inputs, k)                                          # (N, M)
         mean = v.T @ beta
         if return_cov:
             cov = KERNEL(inputs, inputs, gp.theta0, gp.theta1) - v.T @ v
@@ -275,6 +274,20 @@ class WrenchModel:
         d2.flags.writeable = False
         vars(self)["_last_cross"] = (np.array(inputs), d2)
         return d2
+
+    def _projected(self, inputs: np.ndarray, k: int) -> np.ndarray:
+        """``V = L^-1 K_*`` (N, M) of axis k at ``inputs`` (M, 14), kept per axis for the
+        last inputs seen: the features and the reasons of one run both predict there."""
+        d2 = self._cross_distances(inputs)
+        kept: dict[int, tuple[np.ndarray, np.ndarray]] = vars(self).setdefault(
+            "_last_projected", {})
+        if k in kept and kept[k][0] is d2:
+            return kept[k][1]
+        gp = self.axes[k]
+        v = self._solved(k)[0] @ (gp.theta0 * KERNEL.correlation(d2, gp.theta1))
+        v.flags.writeable = False
+        kept[k] = (d2, v)
+        return v
 
     def _solved(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """``(L^-1, L^-1 w_k)`` of axis k, ``K_k = L L^T``: (N, N) and (N,), computed on
