@@ -317,6 +317,31 @@ def test_predict_is_gp_regression() -> None:
         model.predict(new, 0, return_std=True, return_cov=True)
 
 
+def test_the_first_fit_of_a_process_is_every_later_fit_bit_for_bit() -> None:
+    """scipy (the polish's LAPACK, a BLAS of its own) is loaded by the first fit; the
+    fit's one-thread limit must reach it, or that fit factors on every core and gets
+    other last bits. In a fresh interpreter that has not loaded scipy: fit, fit again."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = (
+        "import sys\n"
+        "from test_wrench_models import snap_fit_run\n"
+        "from mapcli.model.gp import WrenchModel\n"
+        "from mapcli.model.kernel import InputScaling\n"
+        "assert 'scipy.linalg' not in sys.modules\n"
+        "t, position, q, wrench = snap_fit_run(150)\n"
+        "scaling = InputScaling.from_demo(t, position)\n"
+        "fits = [WrenchModel.fit(t, position, q, wrench, scaling, jobs=1).axes "
+        "for _ in range(3)]\n"
+        "print(fits[0] == fits[1] == fits[2])\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=Path(__file__).parent, check=False)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "True"
+
+
 def test_predictions_at_inputs_seen_before_are_reused_and_never_stale(
         monkeypatch: pytest.MonkeyPatch) -> None:
     """A model keeps each axis's projection for the last inputs it predicted at (the

@@ -27,8 +27,8 @@ import numpy as np
 from mapcli.errors import FitError, MapcliError, ModelError
 from mapcli.model.axes import AXES, axis_columns, is_constant
 from mapcli.model.kernel import KERNEL, InputScaling, embed_inputs, squared_distances
-from mapcli.model.numerics import cholesky, job_count, single_threaded_blas, solve_lower
-from mapcli.model.optimise import DEFAULT_RESTARTS, optimise_columns
+from mapcli.model.numerics import cholesky, job_count, solve_lower
+from mapcli.model.optimise import DEFAULT_RESTARTS, optimise_columns, single_threaded_fit
 
 
 @dataclass(frozen=True)
@@ -156,7 +156,7 @@ class WrenchModel:
         if n_jobs < 1:
             raise FitError(f"jobs must be at least 1, not {jobs}")
         columns = [np.ascontiguousarray(wrench[:, k]) for k in index]
-        with single_threaded_blas():
+        with single_threaded_fit():
             d2, optima = optimise_columns(inputs, columns, names, restarts, n_jobs)
         gps = tuple(AxisGP(name, *optimum) for name, optimum in zip(names, optima, strict=True))
         kept = wrench if names == AXES else wrench[:, list(index)]
@@ -366,7 +366,7 @@ def fit_axis(inputs: np.ndarray, w: np.ndarray, axis: str, *,
     w = np.ascontiguousarray(w, dtype=float)
     _check_axis(inputs, w, axis)
     _check_restarts(restarts)
-    with single_threaded_blas():
+    with single_threaded_fit():
         _, (optimum,) = optimise_columns(inputs, [w], [axis], restarts, 1)
     return AxisGP(axis, *optimum)
 

@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -53,7 +54,7 @@ import numpy as np
 
 from mapcli.errors import FitError
 from mapcli.model.kernel import KERNEL, MIN_EXPONENT, squared_distances
-from mapcli.model.numerics import cholesky, thread_map
+from mapcli.model.numerics import cholesky, single_threaded_blas, thread_map
 
 DEFAULT_RESTARTS = 2
 """Local maxima of the grid screen polished besides the best one."""
@@ -345,11 +346,24 @@ def polish(d2: np.ndarray, theta1_bounds: tuple[float, float], spectra: Sequence
     return Optimum(theta0, theta1, sigma2, cached[0], cached[1])
 
 
+def single_threaded_fit() -> AbstractContextManager[object]:
+    """:func:`~mapcli.model.numerics.single_threaded_blas` for a fit: scipy's LAPACK (the
+    polish's, a BLAS of its own) is loaded first, so that it is held to one thread too.
+
+    Entered before scipy was loaded, the limit would not reach scipy's BLAS and the
+    first fit of a process would factor on every core: other last bits than every later
+    fit of the same inputs (and than the same fit on a machine with another core count).
+    """
+    from scipy.linalg import lapack  # noqa: F401 - loaded before the limit is set
+
+    return single_threaded_blas()
+
+
 def optimise_columns(inputs: np.ndarray, columns: Sequence[np.ndarray], names: Sequence[str],
                      restarts: int, jobs: int) -> tuple[np.ndarray, list[Optimum]]:
     """Fit every wrench column on one run's inputs, sharing the grid's spectra.
 
-    Call with BLAS held to one thread (:func:`~mapcli.model.numerics.single_threaded_blas`).
+    Call with BLAS held to one thread (:func:`single_threaded_fit`).
 
     Args:
         inputs: ndarray of shape (N, 14), embedded inputs.
