@@ -824,6 +824,53 @@ def test_the_message_indexes_find_the_records_the_walk_finds(tmp_path: Path,
         assert same_records(chunk_records(chunk, wanted, listed), walked)
 
 
+def test_a_log_with_chunk_indexes_but_no_message_indexes_reads_the_same(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """mcap's writer with ``index_types=CHUNK`` (a chunk index, no message indexes): every
+    chunk is walked record by record (through the index: no scan) and read_log gives
+    what it gives on the fully indexed log the messages came from."""
+    from mcap.reader import make_reader
+    from mcap.writer import IndexType
+    from mcap.writer import Writer as McapWriter
+
+    from mapcli.logs import container
+
+    source = write_ros2_log(tmp_path / "full.mcap", **make_arrays(seed=7).kwargs(),
+                            chunk_size=2048)
+    copy = tmp_path / "chunk_index_only.mcap"
+    with source.open("rb") as f, copy.open("wb") as out:
+        writer = McapWriter(out, chunk_size=2048, index_types=IndexType.CHUNK)
+        writer.start(profile="ros2", library="mapcli tests")
+        schemas: dict[int, int] = {}
+        channels: dict[int, int] = {}
+        for schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            if schema is not None and schema.id not in schemas:
+                schemas[schema.id] = writer.register_schema(schema.name, schema.encoding,
+                                                            schema.data)
+            if channel.id not in channels:
+                channels[channel.id] = writer.register_channel(
+                    channel.topic, channel.message_encoding,
+                    schemas.get(channel.schema_id, 0), dict(channel.metadata))
+            writer.add_message(channels[channel.id], message.log_time, message.data,
+                               message.publish_time, message.sequence)
+        writer.finish()
+    with copy.open("rb") as f:
+        summary = make_reader(f).get_summary()
+        assert summary is not None and len(summary.chunk_indexes) > 3
+        assert all(i.message_index_length == 0 for i in summary.chunk_indexes)
+    theirs = read_log(source)
+
+    def no_scan(*_: object, **__: object) -> None:
+        raise AssertionError("read by scanning, not through the chunk index")
+
+    monkeypatch.setattr(container, "scan", no_scan)
+    ours = read_log(copy)
+    for role in ("wrench", "pose"):
+        a, b = getattr(ours, role), getattr(theirs, role)
+        assert np.array_equal(a.t_ns, b.t_ns) and np.array_equal(a.values, b.values)
+    assert ours.goal is not None and np.array_equal(ours.goal, theirs.goal)
+
+
 def test_message_indexes_that_do_not_match_the_records_change_nothing(
         tmp_path: Path) -> None:
     """A channel's index left out: its messages are found by walking the stretches
