@@ -38,6 +38,43 @@ def test_dtw_matches_brute_force_minimum_on_small_case():
     assert dtw(a, b).cost == 1.0
 
 
+def plain_dtw(a, b):
+    """DTW written out: distances from the (n, m, d) squares summed over their last axis,
+    the accumulated cost row by row, the same tie rule on the way back."""
+    dist = np.sqrt(((a[:, None, :] - b[None, :, :]) ** 2).sum(axis=-1))
+    n, m = dist.shape
+    acc = np.full((n + 1, m + 1), np.inf)
+    acc[0, 0] = 0.0
+    for i in range(1, n + 1):
+        for j in range(1, m + 1):
+            acc[i, j] = dist[i - 1, j - 1] + min(acc[i - 1, j - 1], acc[i - 1, j],
+                                                 acc[i, j - 1])
+    i, j, steps = n, m, [(n - 1, m - 1)]
+    while i > 1 or j > 1:
+        _, i, j = min(((acc[i - 1, j - 1], i - 1, j - 1), (acc[i - 1, j], i - 1, j),
+                       (acc[i, j - 1], i, j - 1)), key=lambda c: c[0])
+        steps.append((i - 1, j - 1))
+    return acc[n, m], np.array(steps[::-1])
+
+
+wide_series = st.tuples(st.integers(1, 20), st.integers(1, 20), st.integers(1, 6)).flatmap(
+    lambda s: st.tuples(arrays(np.float64, (s[0], s[2]), elements=st.floats(-1e3, 1e3)),
+                        arrays(np.float64, (s[1], s[2]), elements=st.floats(-1e3, 1e3))))
+
+
+@settings(max_examples=80, deadline=None)
+@given(wide_series)
+def test_dtw_is_the_plain_recurrence_bit_for_bit(pair):
+    """The vectorised distances and anti-diagonals give the written-out DTW's cost and
+    path exactly (models aligned by either have the same bytes), 1 to 6 dimensions
+    (positions, and the DTW baseline's wrenches)."""
+    a, b = pair
+    cost, path = plain_dtw(a, b)
+    warp = dtw(a, b)
+    assert warp.cost == cost
+    np.testing.assert_array_equal(warp.path, path)
+
+
 def _run(t, position, wrench):
     n = len(t)
     return Run(t, position, np.tile([0.0, 0, 0, 1], (n, 1)), wrench,
