@@ -871,6 +871,32 @@ def test_a_log_with_chunk_indexes_but_no_message_indexes_reads_the_same(
     assert ours.goal is not None and np.array_equal(ours.goal, theirs.goal)
 
 
+def test_a_batch_parses_each_message_definition_once(tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    """Logs of one robot carry the same schemas: their definitions are parsed once, not
+    once a log, and every log is read as when each parsed its own."""
+    from mapcli.logs import shapes
+
+    paths = [write_ros2_log(tmp_path / f"run{i}.mcap", **make_arrays(seed=i).kwargs())
+             for i in range(3)]
+    shapes._ros_schema_shape.cache_clear()
+    fresh = []
+    for p in paths:
+        shapes._ros_schema_shape.cache_clear()
+        fresh.append(read_log(p))
+    shapes._ros_schema_shape.cache_clear()
+    parsed = []
+    parse = shapes.parse_definitions
+    monkeypatch.setattr(shapes, "parse_definitions",
+                        lambda name, text: parsed.append(name) or parse(name, text))
+    batch = [read_log(p) for p in paths]
+    assert len(parsed) == len(set(parsed)) > 0
+    for a, b in zip(batch, fresh, strict=True):
+        for role in ("wrench", "pose"):
+            assert np.array_equal(getattr(a, role).values, getattr(b, role).values)
+            assert getattr(a, role).topic == getattr(b, role).topic
+
+
 def test_message_indexes_that_do_not_match_the_records_change_nothing(
         tmp_path: Path) -> None:
     """A channel's index left out: its messages are found by walking the stretches

@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 from mcap.records import Schema
@@ -240,11 +241,18 @@ def shape_from_schema(message_encoding: str, schema: Schema | None) -> Shape | N
         from mapcli.logs import protobuf  # which builds on this module's Shape
 
         return protobuf.shape_of(schema.name, schema.data)
+    return _ros_schema_shape(schema.name, schema.encoding, bytes(schema.data))
+
+
+@lru_cache(maxsize=64)
+def _ros_schema_shape(name: str, encoding: str, data: bytes) -> Shape:
+    """:func:`shape_from_schema` of a ROS schema, kept: a batch of logs from one robot
+    parses the same few message definitions once each, not once a log."""
     definitions: dict[str, Fields] = {}
-    if schema.encoding in ("ros2msg", "ros1msg"):
+    if encoding in ("ros2msg", "ros1msg"):
         try:
-            definitions = parse_definitions(schema.name, schema.data.decode())
+            definitions = parse_definitions(name, data.decode())
         except UnicodeDecodeError:
             definitions = {}
     # Other schema encodings (ros2idl...) are recognised by type name only.
-    return _ros_shape(schema.name, definitions)
+    return _ros_shape(name, definitions)
