@@ -937,3 +937,5 @@ def test_message_indexes_that_do_not_match_the_records_change_nothing(
     miscounted[11:15] = struct.pack("<I", struct.unpack_from("<I", block, 11)[0] - 16)
     assert listed_offsets(bytes(miscounted)) is None
     assert listed_offsets(b"") is None
+    empty = struct.pack("<BQHI", 0x07, 6, 1, 0)            # a channel's index, no entries
+    assert listed_offsets(empty) is None

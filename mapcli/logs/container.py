@@ -357,10 +357,8 @@ def listed_offsets(block: bytes | memoryview) -> np.ndarray | None:
                 return None
             parts.append(np.frombuffer(block, dtype="<u8", count=listed // 8,
                                        offset=body + 6)[1::2])  # (log time, offset) pairs
-    if not parts:
-        return None
-    offsets = np.sort(np.concatenate(parts))
-    if offsets[-1] >= 1 << 62 or np.any(offsets[1:] == offsets[:-1]):
+    offsets = np.sort(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.uint64)
+    if not offsets.size or offsets[-1] >= 1 << 62 or np.any(offsets[1:] == offsets[:-1]):
         return None
     return offsets.astype(np.int64)
 
