@@ -367,15 +367,15 @@ def test_a_log_time_past_2262_in_a_chunk_read_at_once_is_the_one_by_one_error(
 
 def test_gather_in_blocks_is_plain_fancy_indexing(tmp_path: Path,
                                                    monkeypatch: pytest.MonkeyPatch) -> None:
-    from mapcli.logs import container
+    from mapcli.logs import chunks
 
     rng = np.random.default_rng(9)
     buf = rng.integers(0, 256, size=5000, dtype=np.uint8)
     offsets = rng.integers(0, 5000 - 56, size=1001).astype(np.int64)
     expected = buf[offsets[:, None] + np.arange(56)]
-    monkeypatch.setattr(container, "_GATHER_ROWS", 7)  # 143 blocks, the last one short
-    assert np.array_equal(container.gather(buf, offsets, 56), expected)
-    assert container.gather(buf, offsets[:0], 56).shape == (0, 56)
+    monkeypatch.setattr(chunks, "_GATHER_ROWS", 7)  # 143 blocks, the last one short
+    assert np.array_equal(chunks.gather(buf, offsets, 56), expected)
+    assert chunks.gather(buf, offsets[:0], 56).shape == (0, 56)
     # and a whole log read through small blocks gives the one-by-one arrays
     demo = make_arrays(n_wrench=300, n_pose=30, seed=13)
     path = write_ros2_log(tmp_path / "run.mcap", **demo.kwargs(), chunk_size=1 << 22)

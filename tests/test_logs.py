@@ -750,7 +750,7 @@ def test_the_struct_chunk_walk_yields_what_mcaps_breakup_chunk_yields(
     from mcap.records import Chunk, Message
     from mcap.stream_reader import breakup_chunk
 
-    from mapcli.logs.container import chunk_records
+    from mapcli.logs.chunks import chunk_records
 
     path = write_ros2_log(tmp_path / "run.mcap", **make_arrays(seed=4).kwargs(),
                           compression=compression, chunk_size=2048)
@@ -805,7 +805,7 @@ def test_the_message_indexes_find_the_records_the_walk_finds(tmp_path: Path,
     """Where a chunk's message indexes check out, the messages are found from them
     (no record-by-record walk) and are exactly the ones the walk finds: logs of the
     mcap_ros2 writer (several chunks) and of rosbags (an independent writer)."""
-    from mapcli.logs.container import _listed_spans, chunk_records, listed_offsets
+    from mapcli.logs.chunks import _listed_spans, chunk_records, listed_offsets
 
     arrays = make_arrays(seed=5).kwargs()
     if writer == "rosbags":
@@ -903,7 +903,7 @@ def test_message_indexes_that_do_not_match_the_records_change_nothing(
     between the listed ones; an offset off by one byte, past the end or listed twice,
     or a cut index block: the chunk is walked record by record. The records are always
     the walk's."""
-    from mapcli.logs.container import _listed_spans, _walk, chunk_records, listed_offsets
+    from mapcli.logs.chunks import _listed_spans, _walk, chunk_records, listed_offsets
 
     path = write_ros2_log(tmp_path / "run.mcap", **make_arrays(seed=6).kwargs(),
                           compression="none", chunk_size=1 << 20)

@@ -8,6 +8,8 @@ pick (for ``mapcli info``). The pipeline, one module per step:
 
 - :mod:`~mapcli.logs.container`: opening a log; an indexed reader (through the
   summary) or a scanning reader behind one factory, ``make_reader``;
+- :mod:`~mapcli.logs.chunks`: a chunk's records, its messages found from its message
+  indexes (checked) or walked one by one;
 - :mod:`~mapcli.logs.scan`: the front-to-back scan and how damage is described;
 - :mod:`~mapcli.logs.topics`: what each channel carries, and topic selection;
 - :mod:`~mapcli.logs.shapes`: where a message keeps its wrench, pose and stamp;

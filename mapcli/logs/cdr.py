@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from mcap.records import Schema
 
-from mapcli.logs.container import gather
+from mapcli.logs.chunks import gather
 from mapcli.logs.definitions import normalise_type, parse_definitions, standard_definitions
 
 _FLOATS = {"geometry_msgs/WrenchStamped": 6, "geometry_msgs/PoseStamped": 7}
