@@ -11,7 +11,13 @@ reused (what ``pip install`` gives a station), warmed by one round first.
 * one log, ``--rounds`` times each: median wall per side and the median of
   the per-round ratios (this / before);
 * one call over ``--batch`` logs of the model's task, ``--batch-rounds``
-  times each: parts per second per side and their ratio.
+  times each: parts per second per side and their ratio;
+* the work of one part alone (``--per-part-rounds`` fresh processes a side,
+  alternating): the ``--batch`` logs assessed one after the other through
+  ``mapcli.station.load_assessor(...).assess`` in one process, after a warm-up
+  pass, the median over 5 passes of the time per part; the median per side and
+  the ratio. No start-up, no table, no worker processes: where a per-part change
+  shows when the fixed costs of a batch hide it.
 
 Both versions must be able to read the model (``--model``, default the
 shipped sample model). A ratio near 1.00 is a tie on this noisy 2-core VM.
@@ -64,6 +70,34 @@ def _runner(tree: Path, argv: list[str], pycache: Path) -> object:
     return run
 
 
+PER_PART = """
+import sys, time
+from mapcli.station import load_assessor
+assessor = load_assessor(sys.argv[1])
+logs = sys.argv[2:]
+for log in logs:
+    assessor.assess(log)
+passes = []
+for _ in range(5):
+    started = time.perf_counter()
+    for log in logs:
+        assessor.assess(log)
+    passes.append((time.perf_counter() - started) / len(logs))
+print(sorted(passes)[2])
+"""
+
+
+def _per_part(tree: Path, model: Path, logs: list[str], pycache: Path) -> float:
+    """Seconds per part of the work alone (module notes), in a fresh process from ``tree``."""
+    env = {**os.environ, "PYTHONPATH": str(tree), "PYTHONPYCACHEPREFIX": str(pycache)}
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    result = subprocess.run([PYTHON, "-c", PER_PART, str(model), *logs], cwd=tree, env=env,
+                            capture_output=True, text=True, check=False)
+    if result.returncode != 0:
+        sys.exit(f"the per-part run from {tree} failed: {result.stderr.strip()[-500:]}")
+    return float(result.stdout.split()[-1])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--before", required=True, help="git revision to compare against")
@@ -71,6 +105,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=11)
     parser.add_argument("--batch", type=int, default=60)
     parser.add_argument("--batch-rounds", type=int, default=3)
+    parser.add_argument("--per-part-rounds", type=int, default=5)
     args = parser.parse_args()
     model = ensure_model(args.model).resolve()
     one = [str(task_logs(model, 1)[0].resolve())]
@@ -91,6 +126,10 @@ def main() -> None:
                                   caches["before"]),
                 "after": _runner(REPO, ["assess", "-m", str(model), *batch], caches["after"]),
             }, args.batch_rounds, warmup=0)
+            per_part: dict[str, list[float]] = {"before": [], "after": []}
+            for _ in range(args.per_part_rounds):
+                for side, tree in (("before", before), ("after", REPO)):
+                    per_part[side].append(_per_part(tree, model, batch, caches[side]))
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(before)], cwd=REPO,
                            check=False)
@@ -104,8 +143,14 @@ def main() -> None:
     print(row(f"assess {args.batch} logs in one call, median of {args.batch_rounds}",
               f"{rate['before']:.1f} parts/s", f"{rate['after']:.1f} parts/s",
               f"{rate['after'] / rate['before']:.2f} (throughput)"))
+    low, mid, high = ratio_spread(per_part["after"], per_part["before"])
+    print(row(f"one part's work in one process, median of {args.per_part_rounds} processes",
+              f"{median(per_part['before']) * 1e3:.2f} ms",
+              f"{median(per_part['after']) * 1e3:.2f} ms",
+              f"{mid:.2f} ({low:.2f}-{high:.2f})"))
     print(f"\ncommand: python benchmarks/bench_versions.py --before {args.before} "
-          f"--rounds {args.rounds} --batch {args.batch} --batch-rounds {args.batch_rounds}")
+          f"--rounds {args.rounds} --batch {args.batch} --batch-rounds {args.batch_rounds} "
+          f"--per-part-rounds {args.per_part_rounds}")
 
 
 if __name__ == "__main__":
