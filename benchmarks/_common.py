@@ -22,6 +22,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -284,3 +285,45 @@ def stats_line(label: str, v: Any) -> str:
             f"[{100 * v.accuracy_low:4.1f}, {100 * v.accuracy_high:4.1f}]  "
             f"escapes {v.escapes:3d}/{v.n_failure:<3d} false rejects "
             f"{v.false_rejects:3d}/{v.n_success:<3d} Brier {brier}")
+
+
+@dataclass(frozen=True)
+class ScreenedAxis:
+    """One wrench axis of a run set up for the polish as ``mapcli.model.optimise.polish``
+    sets it up: the grid screen's spectra and the polish's starts.
+
+    Attributes:
+        column: the axis index; ``w`` its wrench, (N,).
+        d2: squared distances of the run's inputs, (N, N); ``spectra`` the screen's.
+        bounds: (3, 2) log bounds; ``box`` the same as L-BFGS-B's list of pairs.
+        starts: the polish's starting points, each (3,), best first.
+    """
+
+    column: int
+    w: Any
+    d2: Any
+    spectra: list[Any]
+    bounds: Any
+    box: list[tuple[float, float]]
+    starts: list[Any]
+
+
+def screened_axes(inputs: Any, wrench: Any, restarts: int = 2) -> list[ScreenedAxis]:
+    """The six axes of a run (embedded inputs (N, 14), wrench (N, 6)) as
+    :class:`ScreenedAxis`; call with BLAS held to one thread."""
+    import numpy as np
+
+    from mapcli.model import optimise as opt
+    from mapcli.model.kernel import KERNEL
+
+    d2, theta1_bounds, grid = opt.prepare(inputs)
+    columns = [np.ascontiguousarray(wrench[:, k]) for k in range(wrench.shape[1])]
+    spectra = [opt.spectrum(d2, float(g), columns) for g in grid]
+    out = []
+    for k, w in enumerate(columns):
+        bounds = KERNEL.bounds(w, theta1_bounds)
+        table, params = opt._screen(spectra, k, bounds, opt._ratio_grid(bounds))
+        out.append(ScreenedAxis(
+            k, w, d2, spectra, bounds, [(float(lo), float(hi)) for lo, hi in bounds],
+            opt._starts(table, params, float(bounds[2, 0]), 1 + restarts)))
+    return out

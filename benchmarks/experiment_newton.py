@@ -26,14 +26,13 @@ import math
 import time
 
 import numpy as np
-from _common import fit_inputs, print_machine
+from _common import fit_inputs, print_machine, screened_axes
 from scipy.linalg import lapack
 from scipy.optimize import minimize, minimize_scalar
 from threadpoolctl import threadpool_limits
 
 from mapcli.model import optimise as opt
-from mapcli.model.gp import WrenchModel
-from mapcli.model.kernel import KERNEL, MIN_EXPONENT, InputScaling
+from mapcli.model.kernel import MIN_EXPONENT, InputScaling, embed_inputs
 
 _LOG_2PI = math.log(2.0 * math.pi)
 
@@ -217,18 +216,12 @@ def main() -> None:
     lower = {"refined": 0, "newton": 0}
     axes = starts_total = 0
     for _, run in fit_inputs(150, per_dataset=2):
-        scaling = InputScaling.from_demo(run.t, run.position)
-        model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench, scaling,
-                                jobs=1)
+        inputs = embed_inputs(run.t, run.position, run.orientation,
+                              InputScaling.from_demo(run.t, run.position))
         with threadpool_limits(1, user_api="blas"):
-            d2, theta1_bounds, grid = opt.prepare(model.inputs)
-            columns = [np.ascontiguousarray(run.wrench[:, k]) for k in range(6)]
-            spectra = [opt.spectrum(d2, float(g), columns) for g in grid]
-            for k, w in enumerate(columns):
-                bounds = KERNEL.bounds(w, theta1_bounds)
-                table, params = opt._screen(spectra, k, bounds, opt._ratio_grid(bounds))
-                box = [(float(lo), float(hi)) for lo, hi in bounds]
-                starts = opt._starts(table, params, float(bounds[2, 0]), 3)
+            for axis in screened_axes(inputs, run.wrench):
+                k, w, d2, spectra = axis.column, axis.w, axis.d2, axis.spectra
+                bounds, box, starts = axis.bounds, axis.box, axis.starts
                 starts_total += len(starts)
                 objective = opt.Objective(d2, w)
                 best = {}

@@ -31,14 +31,13 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-from _common import fit_inputs, print_machine
+from _common import fit_inputs, print_machine, screened_axes
 from scipy.linalg import lapack
 from scipy.optimize import minimize
 from threadpoolctl import threadpool_limits
 
 from mapcli.model import optimise as opt
-from mapcli.model.gp import WrenchModel
-from mapcli.model.kernel import KERNEL, MIN_EXPONENT, InputScaling
+from mapcli.model.kernel import MIN_EXPONENT, InputScaling, embed_inputs
 
 _LOG_2PI = math.log(2.0 * math.pi)
 
@@ -175,20 +174,13 @@ def main() -> None:
     spread = 0.0
     starts = 0
     for _, run in fit_inputs(150, per_dataset=2):
-        scaling = InputScaling.from_demo(run.t, run.position)
-        model = WrenchModel.fit(run.t, run.position, run.orientation, run.wrench, scaling,
-                                jobs=1)
+        inputs = embed_inputs(run.t, run.position, run.orientation,
+                              InputScaling.from_demo(run.t, run.position))
         with threadpool_limits(1, user_api="blas"):
-            d2, theta1_bounds, grid = opt.prepare(model.inputs)
-            columns = [np.ascontiguousarray(run.wrench[:, k]) for k in range(6)]
-            spectra = [opt.spectrum(d2, float(g), columns) for g in grid]
-            tasks = []
-            for k, w in enumerate(columns):
-                bounds = KERNEL.bounds(w, theta1_bounds)
-                table, params = opt._screen(spectra, k, bounds, opt._ratio_grid(bounds))
-                box = [(float(lo), float(hi)) for lo, hi in bounds]
-                for start in opt._starts(table, params, float(bounds[2, 0]), 3):
-                    tasks.append((k, w, bounds, box, start))
+            screened = screened_axes(inputs, run.wrench)
+            d2 = screened[0].d2
+            tasks = [(a.column, a.w, a.bounds, a.box, start)
+                     for a in screened for start in a.starts]
             starts += len(tasks)
             for _ in range(args.rounds):
                 best = {k: math.inf for k in range(6)}

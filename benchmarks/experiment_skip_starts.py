@@ -21,12 +21,13 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+from _common import screened_axes
 from experiment_newton import lbfgsb, refined
 from threadpoolctl import threadpool_limits
 
 from mapcli.ingest import IngestSettings, ingest
 from mapcli.model import optimise as opt
-from mapcli.model.kernel import KERNEL, InputScaling, embed_inputs
+from mapcli.model.kernel import InputScaling, embed_inputs
 
 
 def starts_table(roots: list[Path], samples: int) -> np.ndarray:
@@ -41,24 +42,18 @@ def starts_table(roots: list[Path], samples: int) -> np.ndarray:
                              for r in sorted(folder.glob("rep_*.mcap"))[:4]]
             scaling = InputScaling.from_demo(demo.t, demo.position)
             for run in runs:
-                inputs = embed_inputs(run.t, run.position, run.orientation, scaling)
-                columns = [np.ascontiguousarray(run.wrench[:, k]) for k in range(6)]
-                if any(np.ptp(c) == 0 for c in columns):
+                if np.any(np.ptp(run.wrench, axis=0) == 0):
                     continue
+                inputs = embed_inputs(run.t, run.position, run.orientation, scaling)
                 with threadpool_limits(1, user_api="blas"):
-                    d2, theta1_bounds, grid = opt.prepare(inputs)
-                    spectra = [opt.spectrum(d2, float(g), columns) for g in grid]
-                    for k, w in enumerate(columns):
-                        bounds = KERNEL.bounds(w, theta1_bounds)
-                        table, params = opt._screen(spectra, k, bounds,
-                                                    opt._ratio_grid(bounds))
-                        box = [(float(lo), float(hi)) for lo, hi in bounds]
-                        objective = opt.Objective(d2, w)
-                        for i, start in enumerate(opt._starts(table, params,
-                                                              float(bounds[2, 0]), 3)):
-                            moved = refined(spectra, k, bounds, start, d2.shape[0])
+                    for a in screened_axes(inputs, run.wrench):
+                        objective = opt.Objective(a.d2, a.w)
+                        for i, start in enumerate(a.starts):
+                            moved = refined(a.spectra, a.column, a.bounds, start,
+                                            a.d2.shape[0])
                             rows.append((axis, i, objective(np.asarray(start))[0],
-                                         objective(moved)[0], lbfgsb(objective, start, box)[0]))
+                                         objective(moved)[0],
+                                         lbfgsb(objective, start, a.box)[0]))
                         axis += 1
     return np.array(rows)
 
