@@ -166,7 +166,7 @@ def test_against_a_demo_with_twice_the_clicks_the_good_range_doubles(
     # the classifier was trained against the default demo only: say so on every run
     warned = strong.assess(run, jobs=1).warnings
     assert any("trained against demo default, not 'strong'" in w
-               and "mapcli train --demo strong" in w for w in warned)
+               and "label runs of 'strong' and train on them" in w for w in warned)
     assert not any("trained against demo" in w for w in own.assess(run, jobs=1).warnings)
 
 
