@@ -508,7 +508,7 @@ def draw_training(summary: Any, training: TrainingSet, path: str | os.PathLike[s
               "check the labels of the misclassified runs; add runs of both classes")
     _banner(figure, (0.01, 0.845, 0.98, 0.15), f"{acc:.0%}", colour, "leave-one-out\naccuracy",
             [f"trained on {summary.n_success} successes + {summary.n_failure} failures",
-             f"model {_short(str(summary.model_dir), 50)}, demo {summary.demo}",
+             f"model {_short(str(summary.model_dir), 50)}, {summary.demos_text}",
              f"features {summary.feature_kind}; training accuracy {summary.train_accuracy:.1%}",
              "leave-one-out: each run scored by a classifier trained on all the others",
              advice], big_size=30)

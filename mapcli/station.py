@@ -290,6 +290,13 @@ class TrainSummary:
     loo_reliability: tuple[ReliabilityBin, ...] = ()  # leave-one-out p against the labels
     loo_brier: float = float("nan")   # the Brier score of the leave-one-out p
     warnings: tuple[str, ...] = ()    # decision.held_out_warnings: what the operator must know
+    demos: tuple[str, ...] = ()       # every demo the runs were against (labels' demo column)
+
+    @property
+    def demos_text(self) -> str:
+        """``demo default``, or ``demos default, second`` for runs of several demos."""
+        names = self.demos or (self.demo,)
+        return f"demo{'s' if len(names) > 1 else ''} {', '.join(names)}"
 
 
 def _display_path(path: Path) -> str:
@@ -421,6 +428,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
         loo_reliability=reliability(labels, loo),
         loo_brier=verdict_stats(labels, loo).brier,
         warnings=held_out_warnings(loo, labels, chosen.threshold),
+        demos=tuple(sorted(demos)),
     )
 
 

@@ -52,7 +52,7 @@ def demo_fit(console: Any, result: Any) -> None:
 
 def _trained(summary: Any) -> str:
     return (f"Trained on {summary.n_success} successes and {summary.n_failure} failures "
-            f"against demo {summary.demo}, features {summary.feature_kind}")
+            f"against {summary.demos_text}, features {summary.feature_kind}")
 
 
 def train_line(summary: Any) -> str:

@@ -170,6 +170,37 @@ def test_against_a_demo_with_twice_the_clicks_the_good_range_doubles(
     assert not any("trained against demo" in w for w in own.assess(run, jobs=1).warnings)
 
 
+def test_trained_on_runs_of_both_demos_the_other_demo_is_no_longer_other(
+        station: dict[str, Path], tmp_path: Path) -> None:
+    """The advice of the other-demo warning, followed: runs of the second demo labelled
+    in the labels' demo column and trained on with the first demo's; then assess against
+    the second demo does not warn, and train's line names both demos."""
+    from mapcli.labels import read_labels
+    from mapcli.station import fit_demo, load_assessor, train
+    from mapcli.tables import train_line
+
+    model = tmp_path / "model"
+    shutil.copytree(station["model"], model)
+    fit_demo(model, station["strong_demo"], name="strong",
+             settings=IngestSettings(samples=40), jobs=1)
+    rows = [f"{station['root']}/{line},default" for line in
+            (station["root"] / "labels.csv").read_text().splitlines()[1:]]
+    for i, click in enumerate((5.0, 5.4, 5.8, 6.2)):         # the strong station's runs
+        click_log(tmp_path / f"strong_good_{i}.mcap", slope=0.10, click=click, seed=310 + i)
+        rows.append(f"{tmp_path}/strong_good_{i}.mcap,success,strong")
+    for i, click in enumerate((0.6, 1.2)):
+        click_log(tmp_path / f"strong_weak_{i}.mcap", slope=0.10, click=click, seed=320 + i)
+        rows.append(f"{tmp_path}/strong_weak_{i}.mcap,failure,strong")
+    labels = tmp_path / "labels.csv"
+    labels.write_text("log,label,demo\n" + "\n".join(rows) + "\n")
+    summary = train(model, read_labels(labels), kind="transient", jobs=1)
+    assert summary.demos == ("default", "strong")
+    assert "against demos default, strong, features transient" in train_line(summary)
+    run = click_log(tmp_path / "strong_new.mcap", slope=0.10, click=5.2, seed=330)
+    warned = load_assessor(model, demo="strong").assess(run, jobs=1).warnings
+    assert not any("trained against demo" in w for w in warned)
+
+
 # --- evaluate's mapcli row ------------------------------------------------------------
 
 
