@@ -761,7 +761,7 @@ def other_demo_text(name: str, trained: Sequence[str]) -> str:
     against: its features move with the demo (docs/method.md, across demonstrations)."""
     return (f"the classifier was trained against demo {', '.join(trained)}, not "
             f"{name!r}: its features move with the demo, so expect good parts to fail "
-            "(on the tuning logs 51-69 % of another demo's good runs failed, 26-39 % with "
+            "(on simulated logs 51-69 % of another demo's good runs failed, 26-39 % with "
             f"two demos trained); label runs of {name!r} and train on them with the "
             "others (labels.csv's demo column)")
 
