@@ -271,6 +271,16 @@ def print_station_and_trivial(data: Sequence[Any], name: str) -> None:
         print(pooled_line(f"{name:18s} {s.method:8s}", s), flush=True)
 
 
+def print_station(data: Sequence[Any], label: str,
+                  protocols: Sequence[str] = ("states", "loo", "demos")) -> None:
+    """Evaluate the ``mapcli`` row on ``data`` as the module globals stand (a research
+    variant's context) and print one :func:`pooled_line` per protocol, labelled ``label``."""
+    from mapcli.evaluation import STATION, evaluate, summarize
+
+    for s in summarize(evaluate(data, methods=(STATION,), protocols=protocols)):
+        print(pooled_line(label, s), flush=True)
+
+
 def pooled_line(label: str, summary: Any) -> str:
     """One line of a research table: an ``evaluate`` summary's protocol and pooled
     :func:`stats_line`."""
@@ -285,6 +295,24 @@ def stats_line(label: str, v: Any) -> str:
             f"[{100 * v.accuracy_low:4.1f}, {100 * v.accuracy_high:4.1f}]  "
             f"escapes {v.escapes:3d}/{v.n_failure:<3d} false rejects "
             f"{v.false_rejects:3d}/{v.n_success:<3d} Brier {brier}")
+
+
+def covariance_into(objective: Any, theta0: float, theta1: float, sigma2: float) -> None:
+    """Fill ``objective.kf`` with ``K_f = theta0 exp(theta1 * half_d2)`` (clipped as
+    ``mapcli.model.optimise.Objective`` clips it) and ``objective.k`` with ``K_f + sigma2
+    I``, in place: the shipped objective's first steps, for the polish experiments."""
+    import numpy as np
+
+    from mapcli.model.kernel import MIN_EXPONENT
+
+    kf, k = objective.kf, objective.k
+    np.multiply(objective.half_d2, theta1, out=kf)
+    if objective.half_d2_min * theta1 < MIN_EXPONENT:
+        np.maximum(kf, MIN_EXPONENT, out=kf)
+    np.exp(kf, out=kf)
+    kf *= theta0
+    np.copyto(k, kf)
+    k.ravel(order="F")[::k.shape[0] + 1] += sigma2
 
 
 @dataclass(frozen=True)

@@ -26,13 +26,13 @@ import math
 import time
 
 import numpy as np
-from _common import fit_inputs, print_machine, screened_axes
+from _common import covariance_into, fit_inputs, print_machine, screened_axes
 from scipy.linalg import lapack
 from scipy.optimize import minimize, minimize_scalar
 from threadpoolctl import threadpool_limits
 
 from mapcli.model import optimise as opt
-from mapcli.model.kernel import MIN_EXPONENT, InputScaling, embed_inputs
+from mapcli.model.kernel import InputScaling, embed_inputs
 
 _LOG_2PI = math.log(2.0 * math.pi)
 
@@ -55,14 +55,8 @@ class WithHessian:
     def _factor(self, p: np.ndarray) -> tuple[float, float, float, np.ndarray, np.ndarray,
                                                  float] | None:
         theta0, theta1, sigma2 = (math.exp(float(v)) for v in p)
-        kf, k, n = self.kf, self.k, self.n
-        np.multiply(self.half_d2, theta1, out=kf)
-        if self.half_d2_min * theta1 < MIN_EXPONENT:
-            np.maximum(kf, MIN_EXPONENT, out=kf)
-        np.exp(kf, out=kf)
-        kf *= theta0
-        np.copyto(k, kf)
-        k.ravel(order="F")[::n + 1] += sigma2
+        k, n = self.k, self.n
+        covariance_into(self, theta0, theta1, sigma2)
         factor, info = lapack.dpotrf(k, lower=1, clean=1, overwrite_a=1)
         if info != 0:
             return None

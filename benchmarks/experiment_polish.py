@@ -31,7 +31,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-from _common import fit_inputs, print_machine, screened_axes
+from _common import covariance_into, fit_inputs, print_machine, screened_axes
 from scipy.linalg import lapack
 from scipy.optimize import minimize
 from threadpoolctl import threadpool_limits
@@ -116,13 +116,7 @@ class GilFree:
         theta0, theta1, sigma2 = (math.exp(float(v)) for v in x)
         n, kf, kd, k, lib, size = self.n, self.kf, self.kd, self.k, self.lib, self.size
         diag = slice(None, None, n + 1)
-        np.multiply(self.half_d2, theta1, out=kf)
-        if self.half_d2_min * theta1 < MIN_EXPONENT:
-            np.maximum(kf, MIN_EXPONENT, out=kf)
-        np.exp(kf, out=kf)
-        kf *= theta0
-        np.copyto(k, kf)
-        k.ravel(order="F")[diag] += sigma2
+        covariance_into(self, theta0, theta1, sigma2)
         lib.scipy_dpotrf_64_(b"L", size, k.ctypes.data, size, self.info, 1)
         if self.info.value != 0:
             return 1e300, np.zeros(3)

@@ -26,10 +26,9 @@ from __future__ import annotations
 import sys
 
 import numpy as np
-from _common import pooled_line, research_corpus
+from _common import print_station, research_corpus
 
 from mapcli.classifier import NaiveBayes
-from mapcli.evaluation import STATION, evaluate, summarize
 
 CLIPS = (None, 2.0, 4.0, 8.0)  # None: shipped
 
@@ -56,9 +55,7 @@ def main(argv: list[str]) -> int:
         label = "shipped" if clip is None else f"c = {clip:g}"
         NaiveBayes.joint_log_likelihood = shipped if clip is None else clipped_joint(clip)
         try:
-            for s in summarize(evaluate(data, methods=(STATION,),
-                                        protocols=("states", "loo", "demos"))):
-                print(pooled_line(f"{label:8s}", s), flush=True)
+            print_station(data, f"{label:8s}")
         finally:
             NaiveBayes.joint_log_likelihood = shipped
     return 0

@@ -34,12 +34,12 @@ import sys
 from typing import Any
 
 import numpy as np
-from _common import pooled_line, research_corpus
+from _common import print_station, research_corpus
 
 import mapcli.evaluation as evaluation
 import mapcli.validation as validation
 from mapcli.alignment import align_run
-from mapcli.evaluation import STATION, evaluate, summarize
+from mapcli.evaluation import STATION
 from mapcli.ingest import ingest
 from mapcli.labels import SUCCESS
 from mapcli.model.axes import axis_columns
@@ -183,9 +183,7 @@ def main(argv: list[str]) -> int:
         validation.split_station_rows = _split_add if mode == "add" else original_split
         evaluation._predictor = lambda method, w=width, n=names, m=mode: sg_predictor(w, n, m)
         try:
-            for s in summarize(evaluate(data, methods=(STATION,),
-                                        protocols=("states", "loo", "demos"))):
-                print(pooled_line(f"{mode:8s}", s), flush=True)
+            print_station(data, f"{mode:8s}")
         finally:
             evaluation._inputs, evaluation._predictor = original_inputs, original_predictor
             validation.split_station_rows = original_split

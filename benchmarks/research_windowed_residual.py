@@ -28,9 +28,8 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
-from _common import pooled_line, research_corpus
+from _common import print_station, research_corpus
 
-from mapcli.evaluation import STATION, evaluate, summarize
 from mapcli.features import TRANSIENT_FLOOR
 
 WINDOWS = (None, 10, 20, 0)  # None: shipped; 0: the whole run (control)
@@ -61,9 +60,7 @@ def main(argv: list[str]) -> int:
         label = ("shipped" if width is None else "whole run" if width == 0
                  else f"W = {width}")
         variant = [with_windowed(d, width) for d in data]
-        for s in summarize(evaluate(variant, methods=(STATION,),
-                                    protocols=("states", "loo", "demos"))):
-            print(pooled_line(f"{label:10s}", s), flush=True)
+        print_station(variant, f"{label:10s}")
     return 0
 
 
