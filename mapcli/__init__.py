@@ -27,6 +27,8 @@ station -> CLI (docs/architecture.md). Every module:
     classifier    Gaussian Naive Bayes on the features (seed eqs. 7-8), variance prior
     decision      what train chooses: the kind, the pass line; the rate rule
     conformity    does the run look like the good runs: evidence, score, limit, reason
+    outcome       how a run ended (distance to the goal, final wrench): the transfer
+                  classifier that judges runs of another demo
     reasons       why a run failed: spans outside the band, clicks unlike the good runs'
     verdict       the verdict as one composition of checks (rate, clicks, conformity)
                   for train, assess and evaluate

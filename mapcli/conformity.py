@@ -53,6 +53,10 @@ SD_FLOOR = 0.05
 feature is a natural log, so 0.02 is 2 %): a feature the good runs happen to agree on
 to the last digit does not fail a run for a deviation of a few per cent."""
 
+END_FLOOR_M = 1e-4
+"""Metres added to a run's distance to the goal before its ``ln`` (the ``end`` evidence
+of :mod:`mapcli.outcome`): 0.1 mm, below which the goal pose itself is not known."""
+
 _LEVEL_FLOOR = 1e-6  # newtons / newton-metres: ln of a peak is taken of at least this
 _PATH_FLOOR_M = 1e-6  # metres: ln of the DTW mismatch is taken of at least this
 
@@ -336,6 +340,11 @@ class ConformityReason:
             return f"unlike the good runs: took {self.value:.3g} s; {rng}"
         if what == "path":
             return (f"unlike the good runs: path {self.value:.3g} mm from the demo's; {rng}")
+        if what == "end":
+            return f"unlike the good runs: ended {self.value:.2g} mm from the goal; {rng}"
+        if what == "final":
+            return (f"unlike the good runs: ended holding {axis} at {self.value:.3g} "
+                    f"{self.unit}; {rng}")
         if what == "level":
             edge = self.good_max if more else self.good_min
             pct = abs(self.value / edge - 1.0) * 100 if edge else float("inf")
@@ -370,14 +379,23 @@ class ConformityReason:
 def conformity_reason(unlike: Unconforming, names: Sequence[str], bases: np.ndarray
                       ) -> ConformityReason:
     """:class:`ConformityReason` of a check's :class:`Unconforming`, in the units of
-    :func:`evidence_bases` (residuals as the ratio of RMS residual to the demo's power)."""
+    ``bases`` (:func:`evidence_bases`, or :meth:`mapcli.outcome.Transfer.bases` for the
+    evidence across demos; residuals as the ratio of RMS residual to the demo's power)."""
     k = list(names).index(unlike.feature)
     base = float(bases[k])
     parts = unlike.feature.split(" ")
     axis = parts[0] if len(parts) == 2 else ""
     what = parts[-1]
-    unit = ("s" if what == "duration" else "mm" if what == "path" else
+    unit = ("s" if what == "duration" else "mm" if what in ("path", "end") else
             "" if what == "residual" else _UNITS.get(axis, ""))
+
+    def units(value: float) -> float:
+        if what == "final":  # a signed share of the good runs' peak (mapcli.outcome)
+            return base * value
+        if what == "end":  # ln of metres plus the outcome's floor, shown in mm
+            return base * (math.exp(value) - END_FLOOR_M)
+        return base * math.exp(value)
+
     return ConformityReason(unlike.feature, axis, "above" if unlike.z > 0 else "below",
-                            base * math.exp(unlike.value), base * math.exp(unlike.low),
-                            base * math.exp(unlike.high), unit, unlike.z, unlike.limit)
+                            units(unlike.value), units(unlike.low), units(unlike.high), unit,
+                            unlike.z, unlike.limit)

@@ -36,6 +36,7 @@ from mapcli.labels import FAILURE, LabelledLog, read_labels
 from mapcli.model.axes import axis_columns, live_axes
 from mapcli.model.gp import WrenchModel
 from mapcli.model.kernel import InputScaling
+from mapcli.outcome import outcome_of
 from mapcli.run_files import load_run
 from mapcli.runs import Run, transients_of
 
@@ -123,6 +124,9 @@ class FeaturizedDataset:
     evidence: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     """(n_runs, d) each run's conformity evidence against its demo
     (:func:`mapcli.conformity.run_evidence`)."""
+    outcome: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    """(n_runs, 1 + 2 n_axes) each run's outcome values and peak |wrench| on the demo's axes
+    (:func:`mapcli.outcome.outcome_of`): the transfer classifier's inputs."""
     raw: np.ndarray = field(default_factory=lambda: np.zeros((0, 9, 0)))
     """(n_runs, 9, steps) each run's wrench and position as logged, resampled in its own
     time (:func:`mapcli.baselines.raw_series`): what ``minirocket`` sees."""
@@ -193,7 +197,8 @@ def featurize(dataset: Dataset, *, settings: IngestSettings = IngestSettings(),
     rows: dict[str, list[np.ndarray]] = {kind: [] for kind in (*LABEL_FREE_KINDS, "wrench",
                                                                "duration", "peak", "band_r",
                                                                "band_v", "rate",
-                                                               "evidence", "raw")}
+                                                               "evidence", "outcome",
+                                                               "raw")}
     cache_files = [None if cache is None else
                    cache / f"{_cache_key(_file_sha(log), demo_sha, settings)}.npz"
                    for log in dataset.logs]
@@ -228,7 +233,8 @@ def featurize(dataset: Dataset, *, settings: IngestSettings = IngestSettings(),
                              residual_var=np.stack(rows["band_v"]),
                              demo_transients=_demo_transients(demo_run, columns),
                              rates=np.array([float(r) for r in rows["rate"]]),
-                             evidence=np.vstack(rows["evidence"]), raw=np.stack(rows["raw"]))
+                             evidence=np.vstack(rows["evidence"]),
+                             outcome=np.vstack(rows["outcome"]), raw=np.stack(rows["raw"]))
 
 
 def _demo_transients(demo_run: Run, columns: list[int]) -> np.ndarray:
@@ -278,5 +284,7 @@ def _features_of(demo: Demo, raw: Run, run: Run, jobs: int | None) -> dict[str, 
     rate = run.meta.wrench_rate_hz
     out["rate"] = np.array(math.nan if rate is None else float(rate))
     out["evidence"] = run_evidence(run, demo.run, demo.axes, out["transient"]).values
+    ended = outcome_of(run, axis_columns(demo.axes))
+    out["outcome"] = np.concatenate([ended.values, ended.peak])
     out["raw"] = raw_series(raw.t, raw.position, raw.wrench)
     return out

@@ -192,7 +192,8 @@ def _inputs(data: FeaturizedDataset, method: str) -> np.ndarray:
     runs' residuals and variances, (n, N, 2 n_axes) (:func:`mapcli.band.stack`), from
     which each split fits its own band (:func:`mapcli.band.band_predict`)."""
     if method in (STATION, GOOD_ONLY):
-        return station_rows(data.features, data.demo_transients, data.rates, data.evidence)
+        return station_rows(data.features, data.demo_transients, data.rates, data.evidence,
+                            data.outcome if len(data.outcome) else None)
     if method == "band":
         return stack(data.residuals, data.residual_var)
     if method in LABEL_FREE_KINDS:

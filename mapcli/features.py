@@ -190,7 +190,11 @@ def _hellinger_from_log_affinity(log_bc: float) -> float:
 
 def feature_names(kind: str, axes: Sequence[str]) -> tuple[str, ...]:
     """The name of each feature of ``kind`` for the modelled ``axes``: the axes
-    themselves, and for ``transient`` also ``"<axis> rise"`` and ``"<axis> drop"``."""
+    themselves, and for ``transient`` also ``"<axis> rise"`` and ``"<axis> drop"``; for
+    ``outcome`` (the transfer classifier's, :mod:`mapcli.outcome`) ``"end"`` then
+    ``"<axis> final"``."""
+    if kind == "outcome":
+        return ("end", *(f"{a} final" for a in axes))
     if kind != "transient":
         return tuple(axes)
     return (*axes, *(f"{a} rise" for a in axes), *(f"{a} drop" for a in axes))

@@ -166,14 +166,16 @@ def _below(line: float) -> float:
 
 
 def station_rows(features: Any, demo_transients: np.ndarray, rates: np.ndarray | None = None,
-                 evidence: np.ndarray | None = None) -> np.ndarray:
+                 evidence: np.ndarray | None = None, outcome: np.ndarray | None = None
+                 ) -> np.ndarray:
     """The rows :func:`station_predict` takes, one per run: the features of
     :func:`~mapcli.decision.station_feature_kinds` side by side, in order; ``ln`` of
     the rises and drops of the demo the run's features are against (``demo_transients``
     (2, n_axes), floored as the ``transient`` features are), for the click check and to
     tell demos apart; the run's conformity evidence (``evidence`` (n, 2 + 4 n_axes), nan:
-    not known); then its wrench rate in Hz (``rates`` (n,), nan or None: not known).
-    (n, width)"""
+    not known); its outcome and peak |wrench| (``outcome`` (n, 1 + 2 n_axes),
+    :func:`mapcli.outcome.outcome_of`, nan: not known); then its wrench rate in Hz
+    (``rates`` (n,), nan or None: not known). (n, width)"""
     from mapcli.decision import station_feature_kinds
     from mapcli.features import TRANSIENT_FLOOR
 
@@ -183,7 +185,9 @@ def station_rows(features: Any, demo_transients: np.ndarray, rates: np.ndarray |
     rate = (np.full(len(x), np.nan) if rates is None else np.asarray(rates, dtype=float))
     conf = (np.full((len(x), 2 + 4 * n_axes), np.nan) if evidence is None
             else np.asarray(evidence, dtype=float))
-    return np.concatenate([x, np.tile(demo.ravel(), (len(x), 1)), conf, rate[:, None]],
+    ended = (np.full((len(x), 1 + 2 * n_axes), np.nan) if outcome is None
+             else np.asarray(outcome, dtype=float))
+    return np.concatenate([x, np.tile(demo.ravel(), (len(x), 1)), conf, ended, rate[:, None]],
                           axis=1)
 
 
@@ -198,6 +202,8 @@ class StationRows:
             (:func:`mapcli.reasons.relative_transients`); (n, 0, n_axes) when
             ``transient`` is not among the kinds.
         evidence: (n, 2 + 4 n_axes) conformity evidence, nan where not known.
+        outcome: (n, 1 + n_axes) outcome values (:func:`mapcli.outcome.outcome_of`).
+        peaks: (n, n_axes) peak |wrench| (the outcome's).
         rates: (n,) wrench rate, Hz, nan where not known.
     """
 
@@ -205,6 +211,8 @@ class StationRows:
     demo: np.ndarray
     clicks: np.ndarray
     evidence: np.ndarray
+    outcome: np.ndarray
+    peaks: np.ndarray
     rates: np.ndarray
 
 
@@ -214,8 +222,9 @@ def split_station_rows(x: np.ndarray, kinds: Any) -> StationRows:
     from mapcli.validation import split_kinds
 
     x = np.asarray(x)
-    n_axes = (x.shape[1] - 3) // (sum(feature_width(k, 1) for k in kinds) + 6)
-    conf_start = x.shape[1] - 1 - (2 + 4 * n_axes)
+    n_axes = (x.shape[1] - 4) // (sum(feature_width(k, 1) for k in kinds) + 8)
+    outcome_start = x.shape[1] - 1 - (1 + 2 * n_axes)
+    conf_start = outcome_start - (2 + 4 * n_axes)
     demo_start = conf_start - 2 * n_axes
     demo = x[:, demo_start:conf_start]
     features = split_kinds(x[:, :demo_start], kinds)
@@ -224,7 +233,9 @@ def split_station_rows(x: np.ndarray, kinds: Any) -> StationRows:
     else:
         own = features["transient"][:, n_axes:]   # ln R_k, ln D_k (features.py)
         clicks = np.exp(own - demo).reshape(len(x), 2, n_axes)
-    return StationRows(features, demo, clicks, x[:, conf_start:-1], x[:, -1])
+    ended = x[:, outcome_start:-1]
+    return StationRows(features, demo, clicks, x[:, conf_start:outcome_start],
+                       ended[:, :1 + n_axes], ended[:, 1 + n_axes:], x[:, -1])
 
 
 def _good_runs_checks(train: StationRows, good: np.ndarray
@@ -262,8 +273,8 @@ def good_only_predict(train_x: np.ndarray, train_y: Any, test_x: np.ndarray) -> 
     training rows' successes alone (a good-only model: conformity, clicks and rate, no
     classifier), then assess's verdict on each test row, as pass 1 / fail 0 (its
     p(success) is the conformity p-value, judged against the rate, not 0.5). Test runs
-    against a demo the successes were not recorded against cannot be judged by it and
-    pass, as a good-only model can only pass them. (m,)"""
+    against a demo the successes were not recorded against are judged by the good runs'
+    conformity across demos (:mod:`mapcli.outcome`), as assess judges them. (m,)"""
     from mapcli.decision import station_feature_kinds
     from mapcli.labels import SUCCESS
 
@@ -275,10 +286,14 @@ def good_only_predict(train_x: np.ndarray, train_y: Any, test_x: np.ndarray) -> 
     if checks is None:
         return np.ones(len(test_x))
     demos = {row.tobytes() for row in train.demo}
+    across = _transfer_checks(train, [SUCCESS] * len(train.rates), checks)
     out = np.empty(len(test_x))
     for i in range(len(test_x)):
-        evidence = _row_evidence(test, i, "transient", demos)
-        out[i] = float(checks.judge(evidence).passed)
+        if across is not None and test.demo[i].tobytes() not in demos:
+            judged = across[0].judge(_transfer_evidence(test, i, across[1]))
+        else:
+            judged = checks.judge(_row_evidence(test, i, "transient", demos))
+        out[i] = float(judged.passed)
     return out
 
 
@@ -317,8 +332,49 @@ def station_predict(train_x: np.ndarray, train_y: Any, test_x: np.ndarray) -> np
     train, test = split_station_rows(train_x, kinds), split_station_rows(test_x, kinds)
     kind, checks = fit_station_checks(train, train_y)
     demos = {row.tobytes() for row in train.demo}
-    return np.array([checks.judge(_row_evidence(test, i, kind, demos)).p_success
-                     for i in range(len(test_x))])
+    across = _transfer_checks(train, train_y, checks)
+    out = np.empty(len(test_x))
+    for i in range(len(test_x)):
+        if across is not None and test.demo[i].tobytes() not in demos:
+            out[i] = across[0].judge(_transfer_evidence(test, i, across[1])).p_success
+        else:
+            out[i] = checks.judge(_row_evidence(test, i, kind, demos)).p_success
+    return out
+
+
+def _transfer_checks(train: StationRows, labels: Any, checks: Checks
+                     ) -> tuple[Checks, Any] | None:
+    """What assess judges another demo's runs by (:mod:`mapcli.outcome`): the transfer
+    classifier and its conformity, fitted on the training rows, at ``checks``' line and
+    rate; None when the rows' outcomes are not known."""
+    from mapcli.conformity import CONFORMITY_RATE
+    from mapcli.outcome import fit_transfer
+
+    if not np.all(np.isfinite(train.outcome)):
+        return None
+    n_axes = train.peaks.shape[1]
+    transfer = fit_transfer(train.outcome, train.peaks, train.evidence, list(labels),
+                            tuple(str(k) for k in range(n_axes)), CONFORMITY_RATE)
+    return transfer_checks(transfer, checks.threshold, checks.training_rate), transfer
+
+
+def transfer_checks(transfer: Any, threshold: float, training_rate: TrainingRate | None = None
+                    ) -> Checks:
+    """The :class:`Checks` another demo's runs are judged by (a
+    :class:`~mapcli.outcome.Transfer`): its classifier on the runs' outcomes at the
+    model's pass line, or for a good-only model the good runs' conformity across demos;
+    no click or rate check (a demo's clicks move with it; the outcome is not per sample)."""
+    return Checks(transfer.naive_bayes, threshold,
+                  transfer.conformity if transfer.conformity_applies else None, None,
+                  training_rate, rate_matters=False)
+
+
+def _transfer_evidence(rows: StationRows, i: int, transfer: Any) -> Evidence:
+    """Test row ``i`` of another demo as the transfer checks read it."""
+    conf = rows.evidence[i]
+    known = transfer.conformity_applies and bool(np.all(np.isfinite(conf)))
+    return Evidence(rows.outcome[i], transfer.evidence(rows.outcome[i], conf) if known else None,
+                    None, None if np.isnan(rows.rates[i]) else float(rows.rates[i]))
 
 
 def weak_clicks(train_x: np.ndarray, train_y: Any, test_x: np.ndarray) -> np.ndarray:

@@ -18,7 +18,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("run", ("runs", "run_files", "alignment", "ingest")),
     ("model", ("model",)),
     ("features", ("features", "band", "conformity", "classifier", "validation", "baselines",
-                  "model_store", "demos")),
+                  "model_store", "demos", "outcome")),
     ("verdict", ("decision", "reasons", "verdict")),
     ("station", ("station", "pool", "cluster", "corpus", "evaluation")),
     ("cli", ("cli", "cli_assess", "cli_output", "cli_parsing", "tables", "assess_table",

@@ -36,6 +36,7 @@ from mapcli.features import (
 )
 from mapcli.ingest import aligned_to, prepare_run
 from mapcli.model.axes import AXES, axis_columns
+from mapcli.outcome import OUTCOME_KIND, Transfer, outcome_of
 from mapcli.reasons import (
     Reason,
     TransientRange,
@@ -46,7 +47,7 @@ from mapcli.runs import Run, transients_of
 
 # --- assessment ---------------------------------------------------------------
 from mapcli.station.kinds import evidence_of, run_inputs, run_reasons
-from mapcli.verdict import CLICKS, CONFORMITY, RATE, Checks, Evidence
+from mapcli.verdict import CLICKS, CONFORMITY, RATE, Checks, Evidence, transfer_checks
 
 
 @dataclass(frozen=True)
@@ -128,11 +129,34 @@ class Assessor:
     conformity: Conformity | None = None  # the good runs' conformity (None: no check)
     trained_demos: tuple[str, ...] = ()  # the demos the training runs were against
     demo_logs: Mapping[str, str] = field(default_factory=dict)  # demo log sha256 -> demo name
+    transfer: Transfer | None = None  # judges runs of another demo (:mod:`mapcli.outcome`)
+
+    @property
+    def across_demos(self) -> bool:
+        """Runs are judged by the transfer classifier: the demo is not one the classifier
+        was trained against."""
+        return self.other_demo is not None and self.transfer is not None
 
     def checks(self) -> Checks:
-        """The model's parts as the verdict composes them (:class:`mapcli.verdict.Checks`)."""
+        """The model's parts as the verdict composes them (:class:`mapcli.verdict.Checks`):
+        against another demo, :func:`mapcli.verdict.transfer_checks`."""
+        if self.across_demos:
+            assert self.transfer is not None
+            return transfer_checks(self.transfer, self.threshold, self.training_rate)
         return Checks(self.classifier, self.threshold, self.conformity, self.transient_range,
                       self.training_rate, rate_matters=self.feature_kind == "transient")
+
+    def transfer_evidence(self, run: Run, features: np.ndarray) -> tuple[np.ndarray,
+                                                                          np.ndarray | None]:
+        """Against another demo: the run's outcome (the transfer classifier's features)
+        and its conformity evidence across demos (None when the model has no check)."""
+        assert self.transfer is not None
+        outcome = outcome_of(run, axis_columns(self.demo.axes)).values
+        if not self.transfer.conformity_applies:
+            return outcome, None
+        transient = (features if self.feature_kind == "transient"
+                     else run_inputs(self.demo, run, "transient"))
+        return outcome, self.transfer.evidence(outcome, evidence_of(self.demo, run, transient))
 
     def conformity_evidence(self, run: Run, features: np.ndarray) -> np.ndarray | None:
         """The run's conformity evidence, or None when the check does not apply: no check
@@ -184,7 +208,13 @@ class Assessor:
         with naming(name or None):
             run = aligned_to(run, self.demo)
             features = assess_features(self, run, jobs=jobs)
-            evidence = Evidence(features, self.conformity_evidence(run, features),
+            feature_kind = self.feature_kind
+            if self.across_demos:
+                features, conformity = self.transfer_evidence(run, features)
+                feature_kind = OUTCOME_KIND
+            else:
+                conformity = self.conformity_evidence(run, features)
+            evidence = Evidence(features, conformity,
                                 transients_of(run)[:, list(axis_columns(self.demo.axes))],
                                 run.meta.wrench_rate_hz)
             off_rate = checks.off_rate(evidence)  # then the rises and drops are not comparable
@@ -220,15 +250,14 @@ class Assessor:
         unlike = judged.finding(CONFORMITY)
         unlike_reason = None
         if unlike is not None:
-            assert self.conformity is not None
-            unlike_reason = conformity_reason(unlike.detail, self.conformity.names,
-                                              evidence_bases(self.demo.run, self.demo.axes))
+            assert checks.conformity is not None
+            bases = (self.transfer.bases(demo_duration(self.demo.run))
+                     if self.across_demos and self.transfer is not None
+                     else evidence_bases(self.demo.run, self.demo.axes))
+            unlike_reason = conformity_reason(unlike.detail, checks.conformity.names, bases)
             first_clicks = judged.findings[0].check == CLICKS
             reasons = ((*reasons[:1], unlike_reason, *reasons[1:]) if first_clicks
                        else (unlike_reason, *reasons))
-        elif self.conformity is not None and self.other_demo:
-            warnings.append(f"not checked against the good runs: they were recorded against "
-                            f"demo {', '.join(self.trained_demos)}, not {self.demo.name!r}")
         if judged.findings and (p_nb is None or p_nb >= line):
             first = judged.findings[0]
             guard = first.check
@@ -242,10 +271,16 @@ class Assessor:
             log=name, verdict="pass" if judged.passed else "fail",
             p_success=p, p_classifier=p_nb, threshold=line, threshold_from=source,
             review=review, guard=guard,
-            features=tuple(float(v) for v in features), feature_kind=self.feature_kind,
+            features=tuple(float(v) for v in features), feature_kind=feature_kind,
             demo=self.demo.name, model=str(self.model_dir),
             elapsed_s=time.perf_counter() - started, warnings=tuple(warnings),
             axes=self.demo.axes, reasons=reasons, run=run)
+
+
+def demo_duration(demo_run: Run) -> float:
+    """The demo's own duration, seconds (the unit of the duration evidence)."""
+    t = np.asarray(demo_run.t)
+    return float(t[-1] - t[0]) + float(t[1] - t[0])
 
 
 def assess_features(assessor: Assessor, run: Run, *, jobs: int | None = None) -> np.ndarray:
@@ -269,9 +304,12 @@ def demo_log_text(name: str) -> str:
 
 def other_demo_text(name: str, trained: Sequence[str]) -> str:
     """The warning for runs assessed against a demo the classifier was not trained
-    against: its features move with the demo (docs/method.md, across demonstrations)."""
-    return (f"the classifier was trained against demo {', '.join(trained)}, not "
-            f"{name!r}: its features move with the demo, so expect good parts to fail "
-            "(on simulated logs 51-69 % of another demo's good runs failed, 26-39 % with "
-            f"two demos trained); label runs of {name!r} and train on them with the "
-            "others (labels.csv's demo column)")
+    against: they are judged by how they ended (:mod:`mapcli.outcome`; the numbers are
+    docs/evaluation.md's ``demos`` rows)."""
+    return (f"the classifier was trained against demo {', '.join(trained)}, not {name!r}: "
+            "the run is judged by how it ended (distance to the goal, final wrench) against "
+            "the training runs, not by the full check (the classifier's features and the "
+            "good runs' conformity move with the demo; on "
+            "simulated logs 12-14 % of another demo's failures passed and 7-11 % of its good "
+            f"runs failed); label runs of {name!r} and train on them with the others "
+            "(labels.csv's demo column) for the full check")

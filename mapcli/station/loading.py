@@ -35,6 +35,7 @@ from mapcli.model_store import (
     load_joblib,
     read_model,
 )
+from mapcli.outcome import Transfer
 from mapcli.reasons import (
     TransientRange,
 )
@@ -126,11 +127,21 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None,
         if len(conformity.names) != 2 + 4 * len(axes):
             raise ModelError("the good runs' conformity in classifier.joblib does not match "
                              "the classifier's axes", path=snapshot.path, hint=retrain)
+    transfer = None
+    if other is not None:  # judged by the transfer classifier (mapcli.outcome)
+        _refuse_older(payload, "transfer", "transfer classifier for runs of another demo",
+                      snapshot.path)
+        with naming(snapshot.path):
+            transfer = Transfer.from_dict(payload["transfer"])
+        if len(transfer.scale) != len(axes):
+            raise ModelError("the transfer classifier in classifier.joblib does not match "
+                             "the classifier's axes", path=snapshot.path, hint=retrain)
     demo_logs = {str(d.source["sha256"]): demo_name
                  for demo_name, d in sorted(snapshot.manifest.demos.items())
                  if d.source.get("sha256")}
     return Assessor(Path(model_dir), loaded, classifier, kind, threshold, band, counts,
-                    clicks, rate, other, conformity, tuple(sorted(trained)), demo_logs)
+                    clicks, rate, other, conformity, tuple(sorted(trained)), demo_logs,
+                    transfer)
 
 
 def _stored_training_rate(payload: Any, model_dir: Path) -> TrainingRate:

@@ -44,7 +44,7 @@ from mapcli.features import (
 from mapcli.ingest import prepare_run
 from mapcli.labels import FAILURE, SUCCESS, LabelledLog, check_training_set
 from mapcli.metrics import ReliabilityBin, reliability, verdict_stats
-from mapcli.model.axes import AXES
+from mapcli.model.axes import AXES, axis_columns
 from mapcli.model_store import (
     CLASSIFIER_FILE,
     ClassifierEntry,
@@ -54,6 +54,7 @@ from mapcli.model_store import (
     write_model,
     writer_lock,
 )
+from mapcli.outcome import Outcome, fit_transfer, outcome_of
 from mapcli.reasons import (
     click_guard_summary,
 )
@@ -149,6 +150,8 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
         # demo's: for the reasons and the click check
         rates: list[float | None] = []  # each run's wrench rate, Hz
         good_evidence: list[np.ndarray] = []  # each success's conformity evidence
+        evidence: list[np.ndarray] = []  # every run's conformity evidence (the transfer)
+        outcomes: list[Outcome] = []  # every run's outcome (the transfer classifier)
         for example in examples:
             name = example.demo or demo
             if name not in demos:
@@ -158,9 +161,11 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                 run = prepare_run(example.path, demos[name], recover=recover)
                 for k, values in run_kind_inputs(demos[name], run, need, jobs=jobs).items():
                     rows[k].append(values)
+            evidence.append(evidence_of(demos[name], run, rows["transient"][-1]))
+            outcomes.append(outcome_of(run, axis_columns(demos[name].axes)))
             if example.label == SUCCESS:
                 clicks.append(relative_clicks(run, demos[name]))
-                good_evidence.append(evidence_of(demos[name], run, rows["transient"][-1]))
+                good_evidence.append(evidence[-1])
             rates.append(run.meta.wrench_rate_hz)
             logs.append({"path": _display_path(example.path), "label": example.label, "demo": name,
                          "sha256": run.meta.source.sha256})
@@ -218,6 +223,10 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
             classifier_payload["wrench_rate"] = trained_rate.to_dict()
         if conformity is not None:
             classifier_payload["conformity"] = conformity.to_dict()
+        transfer = fit_transfer(np.stack([o.values for o in outcomes]),
+                                np.stack([o.peak for o in outcomes]), np.stack(evidence),
+                                labels, axes, conformity_rate)
+        classifier_payload["transfer"] = transfer.to_dict()
         files = dict(snapshot.files)
         files[CLASSIFIER_FILE] = dump_joblib(classifier_payload)
         now = utc_now()

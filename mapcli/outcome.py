@@ -1,0 +1,165 @@
+"""The outcome of a run, and the classifier that judges runs of another demonstration.
+
+The classifier's features and the conformity evidence are measured against the demo
+the runs were recorded against, and carry its idiosyncrasies: the human pushes with
+their own force, the robot with its own, so a run's residual against a re-taught demo
+moves by several good-run standard deviations (docs/method.md, "Demo transfer"). What a
+run *ends* with does not depend on who taught it:
+
+* **Outcome** (:func:`outcome_of`): where the tool ended, ``ln`` of its distance to the
+  goal (the commanded fixture pose), and the wrench it ended with: the mean over the
+  last :data:`OUTCOME_SHARE` of the run's steps, per modelled axis (N, N·m). A jammed
+  part stops short of the goal; a seated snap or screw ends holding its own force.
+* **Transfer** (:func:`fit_transfer`): ``train`` fits a second Naive Bayes on the
+  training runs' outcomes (the seed's maximum-likelihood variances) and the good runs'
+  conformity on the outcome, the run's duration and its path's DTW mismatch relative to
+  its demo (each of which another demo's good runs share, measured on the tuning seeds).
+  ``assess`` against a demo the classifier was not trained against judges by these
+  instead of by features that move with the demo.
+
+Nothing here prints; the verdict composes these as it composes the station's own
+(:mod:`mapcli.verdict`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mapcli.conformity import END_FLOOR_M, Conformity, fit_conformity
+from mapcli.errors import ModelError
+
+OUTCOME_KIND = "outcome"
+"""The ``feature_kind`` of an assessment judged by the transfer classifier."""
+
+OUTCOME_SHARE = 0.08
+"""The share of the run's (aligned) steps at its end whose mean wrench is the wrench it
+ended with (docs/method.md: 4-15 % measured alike on the tuning seeds)."""
+
+def outcome_names(axes: Sequence[str]) -> tuple[str, ...]:
+    """The name of each value of :func:`outcome_of` for the modelled ``axes``."""
+    from mapcli.features import feature_names
+
+    return feature_names(OUTCOME_KIND, axes)
+
+
+def transfer_names(axes: Sequence[str]) -> tuple[str, ...]:
+    """The name of each value of :meth:`Transfer.evidence`."""
+    return ("end", "duration", "path", *(f"{a} final" for a in axes))
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """How a run ended.
+
+    Attributes:
+        values: (1 + n_axes,) ``ln`` of the distance to the goal (m, plus
+            :data:`END_FLOOR_M`), then the final wrench per axis (N, N·m).
+        peak: (n_axes,) the run's peak |wrench| per axis (step means), N, N·m.
+    """
+
+    values: np.ndarray
+    peak: np.ndarray
+
+    @property
+    def end_mm(self) -> float:
+        return 1e3 * (math.exp(float(self.values[0])) - END_FLOOR_M)
+
+
+def outcome_of(run: Any, columns: Sequence[int]) -> Outcome:
+    """The :class:`Outcome` of a run (a :class:`~mapcli.runs.Run`, aligned to its demo
+    or not) on the wrench ``columns`` of the modelled axes."""
+    position = np.asarray(run.position, dtype=float)
+    wrench = np.asarray(run.wrench, dtype=float)[:, list(columns)]
+    tail = max(1, math.ceil(OUTCOME_SHARE * len(wrench)))
+    end = math.log(float(np.linalg.norm(position[-1])) + END_FLOOR_M)
+    return Outcome(np.concatenate([[end], wrench[-tail:].mean(axis=0)]),
+                   np.max(np.abs(wrench), axis=0))
+
+
+@dataclass(frozen=True)
+class Transfer:
+    """What judges runs of a demo the classifier was not trained against.
+
+    Attributes:
+        naive_bayes: a :class:`~mapcli.classifier.NaiveBayes` on :func:`outcome_of`'s
+            values, or None (training runs of one class).
+        conformity: the good runs' conformity on :meth:`evidence`, or None (too few).
+        scale: (n_axes,) the good runs' mean peak |wrench|: the final wrench is compared
+            as a share of it (so the conformity's sd floor is 5 % of a good run's peak).
+    """
+
+    naive_bayes: Any
+    conformity: Conformity | None
+    scale: np.ndarray
+
+    @property
+    def conformity_applies(self) -> bool:
+        """The good runs' conformity judges another demo's runs only in a good-only model,
+        where it is the only judge: with a classifier it cost more good runs than the
+        failures it caught (docs/method.md, "Demo transfer")."""
+        return self.naive_bayes is None and self.conformity is not None
+
+    def evidence(self, outcome: np.ndarray, conformity_evidence: np.ndarray) -> np.ndarray:
+        """The conformity evidence across demos (:func:`transfer_names`): the outcome's end,
+        the run's duration and path from its demo-relative conformity evidence
+        (:func:`mapcli.conformity.evidence`), the final wrench as a share of
+        :attr:`scale`. (3 + n_axes,)"""
+        outcome = np.asarray(outcome, dtype=float)
+        conf = np.asarray(conformity_evidence, dtype=float)
+        return np.concatenate([outcome[:1], conf[:2], outcome[1:] / self.scale])
+
+    def bases(self, demo_duration_s: float) -> np.ndarray:
+        """What turns :meth:`evidence` into operator units against a demo of
+        ``demo_duration_s`` (:func:`mapcli.conformity.conformity_reason`)."""
+        return np.concatenate([[1e3, demo_duration_s, 1e3], self.scale])
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"naive_bayes": None if self.naive_bayes is None else self.naive_bayes.to_dict(),
+                "conformity": None if self.conformity is None else self.conformity.to_dict(),
+                "scale": [float(v) for v in self.scale]}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> Transfer:
+        """Raises: ModelError: not what :meth:`to_dict` writes."""
+        from mapcli.classifier import NaiveBayes
+
+        try:
+            nb = (None if data["naive_bayes"] is None
+                  else NaiveBayes.from_dict(data["naive_bayes"]))
+            conformity = (None if data["conformity"] is None
+                          else Conformity.from_dict(data["conformity"]))
+            scale = np.asarray(data["scale"], dtype=float)
+        except ModelError:
+            raise
+        except (KeyError, TypeError, ValueError):
+            raise ModelError("the transfer classifier in classifier.joblib is damaged",
+                             hint="retrain: run `mapcli train` again") from None
+        if scale.ndim != 1 or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
+            raise ModelError("the transfer classifier in classifier.joblib is damaged",
+                             hint="retrain: run `mapcli train` again")
+        return cls(nb, conformity, scale)
+
+
+def fit_transfer(outcomes: np.ndarray, peaks: np.ndarray, conformity_evidence: np.ndarray,
+                 labels: Sequence[str], axes: Sequence[str], rate: float) -> Transfer:
+    """The :class:`Transfer` of training runs: ``outcomes`` (n, 1 + n_axes) and ``peaks``
+    (n, n_axes) of :func:`outcome_of`, ``conformity_evidence`` (n, 2 + 4 n_axes), their
+    ``labels``; ``rate`` the conformity's false-reject rate."""
+    from mapcli.classifier import fit_naive_bayes
+    from mapcli.labels import SUCCESS
+
+    outcomes = np.asarray(outcomes, dtype=float)
+    good = np.asarray(labels) == SUCCESS
+    nb = (fit_naive_bayes(outcomes, list(labels)) if 0 < good.sum() < len(good) else None)
+    peaks = np.asarray(peaks, dtype=float)
+    scale = np.maximum(peaks[good].mean(axis=0) if good.any() else peaks.mean(axis=0), 1e-6)
+    transfer = Transfer(nb, None, scale)
+    rows = np.array([transfer.evidence(o, c) for o, c in
+                     zip(outcomes[good], np.asarray(conformity_evidence)[good], strict=True)])
+    conformity = (fit_conformity(rows, transfer_names(axes), rate) if len(rows) else None)
+    return Transfer(nb, conformity, scale)
