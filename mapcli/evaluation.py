@@ -193,7 +193,7 @@ def _inputs(data: FeaturizedDataset, method: str) -> np.ndarray:
     which each split fits its own band (:func:`mapcli.band.band_predict`)."""
     if method in (STATION, GOOD_ONLY):
         return station_rows(data.features, data.demo_transients, data.rates, data.evidence,
-                            data.outcome if len(data.outcome) else None)
+                            data.outcome if len(data.outcome) else None, data.axes or None)
     if method == "band":
         return stack(data.residuals, data.residual_var)
     if method in LABEL_FREE_KINDS:

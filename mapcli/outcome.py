@@ -91,11 +91,30 @@ class Transfer:
         conformity: the good runs' conformity on :meth:`evidence`, or None (too few).
         scale: (n_axes,) the good runs' mean peak |wrench|: the final wrench is compared
             as a share of it (so the conformity's sd floor is 5 % of a good run's peak).
+        clicks: the good runs' rises and drops on the push axis as shares of their own
+            peak there (a :class:`~mapcli.reasons.TransientRange` of that one axis,
+            ``relative``), or None: a click is judged against the push that made it,
+            which another demo's runs share.
+        push: the index, among the modelled axes, of the push axis: the force axis the
+            good runs press hardest along (the insertion; the torque axes' clicks moved
+            with the controller on real logs, docs/method.md).
     """
 
     naive_bayes: Any
     conformity: Conformity | None
     scale: np.ndarray
+    clicks: Any = None
+    push: int = 0
+
+    def clicks_for(self, peak: np.ndarray) -> Any:
+        """The good runs' rises and drops on the push axis (a
+        :class:`~mapcli.reasons.TransientRange` kept as shares of each run's peak there)
+        in N for a run of ``peak`` (n_axes,) |wrench|: what its own clicks on that axis
+        are compared with; None without a range."""
+        if self.clicks is None:
+            return None
+        at = float(np.asarray(peak, dtype=float)[self.push])
+        return self.clicks.in_units_of(np.full((2, 1), at))
 
     @property
     def conformity_applies(self) -> bool:
@@ -121,45 +140,60 @@ class Transfer:
     def to_dict(self) -> dict[str, Any]:
         return {"naive_bayes": None if self.naive_bayes is None else self.naive_bayes.to_dict(),
                 "conformity": None if self.conformity is None else self.conformity.to_dict(),
-                "scale": [float(v) for v in self.scale]}
+                "scale": [float(v) for v in self.scale],
+                "clicks": None if self.clicks is None else self.clicks.to_dict(),
+                "push": int(self.push)}
 
     @classmethod
     def from_dict(cls, data: Any) -> Transfer:
         """Raises: ModelError: not what :meth:`to_dict` writes."""
         from mapcli.classifier import NaiveBayes
+        from mapcli.reasons import TransientRange
 
+        damaged = ModelError("the transfer classifier in classifier.joblib is damaged",
+                             hint="retrain: run `mapcli train` again")
         try:
             nb = (None if data["naive_bayes"] is None
                   else NaiveBayes.from_dict(data["naive_bayes"]))
             conformity = (None if data["conformity"] is None
                           else Conformity.from_dict(data["conformity"]))
             scale = np.asarray(data["scale"], dtype=float)
-        except ModelError:
-            raise
-        except (KeyError, TypeError, ValueError):
-            raise ModelError("the transfer classifier in classifier.joblib is damaged",
-                             hint="retrain: run `mapcli train` again") from None
-        if scale.ndim != 1 or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
-            raise ModelError("the transfer classifier in classifier.joblib is damaged",
-                             hint="retrain: run `mapcli train` again")
-        return cls(nb, conformity, scale)
+            clicks = (None if data["clicks"] is None
+                      else TransientRange.from_dict(data["clicks"]))
+            push = int(data["push"])
+        except (ModelError, KeyError, TypeError, ValueError, AttributeError):
+            raise damaged from None
+        if (scale.ndim != 1 or not np.all(np.isfinite(scale)) or np.any(scale <= 0)
+                or not 0 <= push < len(scale) or (clicks is not None and len(clicks.axes) != 1)):
+            raise damaged
+        return cls(nb, conformity, scale, clicks, push)
 
 
 def fit_transfer(outcomes: np.ndarray, peaks: np.ndarray, conformity_evidence: np.ndarray,
-                 labels: Sequence[str], axes: Sequence[str], rate: float) -> Transfer:
+                 labels: Sequence[str], axes: Sequence[str], rate: float,
+                 transients: np.ndarray | None = None) -> Transfer:
     """The :class:`Transfer` of training runs: ``outcomes`` (n, 1 + n_axes) and ``peaks``
     (n, n_axes) of :func:`outcome_of`, ``conformity_evidence`` (n, 2 + 4 n_axes), their
-    ``labels``; ``rate`` the conformity's false-reject rate."""
+    ``labels``; ``rate`` the conformity's false-reject rate; ``transients`` (n, 2, n_axes)
+    the runs' rises and drops in N or N·m (None: no click range)."""
     from mapcli.classifier import fit_naive_bayes
     from mapcli.labels import SUCCESS
+    from mapcli.reasons import transient_range
 
     outcomes = np.asarray(outcomes, dtype=float)
     good = np.asarray(labels) == SUCCESS
     nb = (fit_naive_bayes(outcomes, list(labels)) if 0 < good.sum() < len(good) else None)
     peaks = np.asarray(peaks, dtype=float)
     scale = np.maximum(peaks[good].mean(axis=0) if good.any() else peaks.mean(axis=0), 1e-6)
-    transfer = Transfer(nb, None, scale)
+    forces = [k for k, a in enumerate(axes) if str(a).startswith("f")] or list(range(len(axes)))
+    push = max(forces, key=lambda k: float(scale[k]))
+    clicks = None
+    if transients is not None and good.any():
+        shares = (np.asarray(transients, dtype=float)[good][:, :, [push]]
+                  / np.maximum(peaks[good][:, [push]], 1e-6)[:, None, :])
+        clicks = transient_range(shares, (str(axes[push]),), relative=True)
+    transfer = Transfer(nb, None, scale, clicks, push)
     rows = np.array([transfer.evidence(o, c) for o, c in
                      zip(outcomes[good], np.asarray(conformity_evidence)[good], strict=True)])
     conformity = (fit_conformity(rows, transfer_names(axes), rate) if len(rows) else None)
-    return Transfer(nb, conformity, scale)
+    return Transfer(nb, conformity, scale, clicks, push)

@@ -166,16 +166,17 @@ def _below(line: float) -> float:
 
 
 def station_rows(features: Any, demo_transients: np.ndarray, rates: np.ndarray | None = None,
-                 evidence: np.ndarray | None = None, outcome: np.ndarray | None = None
-                 ) -> np.ndarray:
+                 evidence: np.ndarray | None = None, outcome: np.ndarray | None = None,
+                 axes: Any = None) -> np.ndarray:
     """The rows :func:`station_predict` takes, one per run: the features of
     :func:`~mapcli.decision.station_feature_kinds` side by side, in order; ``ln`` of
     the rises and drops of the demo the run's features are against (``demo_transients``
     (2, n_axes), floored as the ``transient`` features are), for the click check and to
     tell demos apart; the run's conformity evidence (``evidence`` (n, 2 + 4 n_axes), nan:
     not known); its outcome and peak |wrench| (``outcome`` (n, 1 + 2 n_axes),
-    :func:`mapcli.outcome.outcome_of`, nan: not known); then its wrench rate in Hz
-    (``rates`` (n,), nan or None: not known). (n, width)"""
+    :func:`mapcli.outcome.outcome_of`, nan: not known); which of the demo's ``axes`` are
+    forces (1) or torques (0) (None: all forces); then its wrench rate in Hz (``rates``
+    (n,), nan or None: not known). (n, width)"""
     from mapcli.decision import station_feature_kinds
     from mapcli.features import TRANSIENT_FLOOR
 
@@ -187,8 +188,10 @@ def station_rows(features: Any, demo_transients: np.ndarray, rates: np.ndarray |
             else np.asarray(evidence, dtype=float))
     ended = (np.full((len(x), 1 + 2 * n_axes), np.nan) if outcome is None
              else np.asarray(outcome, dtype=float))
-    return np.concatenate([x, np.tile(demo.ravel(), (len(x), 1)), conf, ended, rate[:, None]],
-                          axis=1)
+    forces = np.array([1.0 if axes is None else float(str(a).startswith("f"))
+                       for a in (range(n_axes) if axes is None else axes)])
+    return np.concatenate([x, np.tile(demo.ravel(), (len(x), 1)), conf, ended,
+                           np.tile(forces, (len(x), 1)), rate[:, None]], axis=1)
 
 
 @dataclass(frozen=True)
@@ -205,6 +208,7 @@ class StationRows:
         outcome: (n, 1 + n_axes) outcome values (:func:`mapcli.outcome.outcome_of`).
         peaks: (n, n_axes) peak |wrench| (the outcome's).
         rates: (n,) wrench rate, Hz, nan where not known.
+        forces: (n_axes,) which axes are forces (the others torques).
     """
 
     features: dict[str, np.ndarray]
@@ -214,6 +218,7 @@ class StationRows:
     outcome: np.ndarray
     peaks: np.ndarray
     rates: np.ndarray
+    forces: tuple[bool, ...] = ()
 
 
 def split_station_rows(x: np.ndarray, kinds: Any) -> StationRows:
@@ -222,8 +227,9 @@ def split_station_rows(x: np.ndarray, kinds: Any) -> StationRows:
     from mapcli.validation import split_kinds
 
     x = np.asarray(x)
-    n_axes = (x.shape[1] - 4) // (sum(feature_width(k, 1) for k in kinds) + 8)
-    outcome_start = x.shape[1] - 1 - (1 + 2 * n_axes)
+    n_axes = (x.shape[1] - 4) // (sum(feature_width(k, 1) for k in kinds) + 9)
+    forces_start = x.shape[1] - 1 - n_axes
+    outcome_start = forces_start - (1 + 2 * n_axes)
     conf_start = outcome_start - (2 + 4 * n_axes)
     demo_start = conf_start - 2 * n_axes
     demo = x[:, demo_start:conf_start]
@@ -233,9 +239,10 @@ def split_station_rows(x: np.ndarray, kinds: Any) -> StationRows:
     else:
         own = features["transient"][:, n_axes:]   # ln R_k, ln D_k (features.py)
         clicks = np.exp(own - demo).reshape(len(x), 2, n_axes)
-    ended = x[:, outcome_start:-1]
+    ended = x[:, outcome_start:forces_start]
+    forces = tuple(bool(v) for v in x[0, forces_start:-1]) if len(x) else (True,) * n_axes
     return StationRows(features, demo, clicks, x[:, conf_start:outcome_start],
-                       ended[:, :1 + n_axes], ended[:, 1 + n_axes:], x[:, -1])
+                       ended[:, :1 + n_axes], ended[:, 1 + n_axes:], x[:, -1], forces)
 
 
 def _good_runs_checks(train: StationRows, good: np.ndarray
@@ -290,7 +297,7 @@ def good_only_predict(train_x: np.ndarray, train_y: Any, test_x: np.ndarray) -> 
     out = np.empty(len(test_x))
     for i in range(len(test_x)):
         if across is not None and test.demo[i].tobytes() not in demos:
-            judged = across[0].judge(_transfer_evidence(test, i, across[1]))
+            judged = _transfer_judge(test, i, across)
         else:
             judged = checks.judge(_row_evidence(test, i, "transient", demos))
         out[i] = float(judged.passed)
@@ -336,7 +343,7 @@ def station_predict(train_x: np.ndarray, train_y: Any, test_x: np.ndarray) -> np
     out = np.empty(len(test_x))
     for i in range(len(test_x)):
         if across is not None and test.demo[i].tobytes() not in demos:
-            out[i] = across[0].judge(_transfer_evidence(test, i, across[1])).p_success
+            out[i] = _transfer_judge(test, i, across).p_success
         else:
             out[i] = checks.judge(_row_evidence(test, i, kind, demos)).p_success
     return out
@@ -353,28 +360,51 @@ def _transfer_checks(train: StationRows, labels: Any, checks: Checks
     if not np.all(np.isfinite(train.outcome)):
         return None
     n_axes = train.peaks.shape[1]
+    names = tuple(f"f{k}" if force else f"t{k}" for k, force in enumerate(train.forces))
     transfer = fit_transfer(train.outcome, train.peaks, train.evidence, list(labels),
-                            tuple(str(k) for k in range(n_axes)), CONFORMITY_RATE)
+                            names or tuple(str(k) for k in range(n_axes)), CONFORMITY_RATE,
+                            _transients(train))
     return transfer_checks(transfer, checks.threshold, checks.training_rate), transfer
 
 
-def transfer_checks(transfer: Any, threshold: float, training_rate: TrainingRate | None = None
-                    ) -> Checks:
+def transfer_checks(transfer: Any, threshold: float, training_rate: TrainingRate | None = None,
+                    peak: np.ndarray | None = None) -> Checks:
     """The :class:`Checks` another demo's runs are judged by (a
     :class:`~mapcli.outcome.Transfer`): its classifier on the runs' outcomes at the
     model's pass line, or for a good-only model the good runs' conformity across demos;
-    no click or rate check (a demo's clicks move with it; the outcome is not per sample)."""
+    then the clicks check against the good runs' rises and drops scaled to this run's
+    ``peak`` |wrench| (n_axes,) on the push axis (None: no clicks check; the guard's own
+    margin, :func:`mapcli.reasons.weak_click`); the rate check only keeps clicks from
+    being compared at another rate (the outcome is not per sample)."""
     return Checks(transfer.naive_bayes, threshold,
-                  transfer.conformity if transfer.conformity_applies else None, None,
+                  transfer.conformity if transfer.conformity_applies else None,
+                  None if peak is None else transfer.clicks_for(peak),
                   training_rate, rate_matters=False)
 
 
-def _transfer_evidence(rows: StationRows, i: int, transfer: Any) -> Evidence:
-    """Test row ``i`` of another demo as the transfer checks read it."""
+def _transfer_judge(rows: StationRows, i: int, across: tuple[Checks, Any]) -> Judgement:
+    """Test row ``i`` of another demo judged as assess judges it: the transfer checks
+    (:func:`transfer_checks`, for this run's peak) on its outcome and clicks."""
+    base, transfer = across
     conf = rows.evidence[i]
     known = transfer.conformity_applies and bool(np.all(np.isfinite(conf)))
-    return Evidence(rows.outcome[i], transfer.evidence(rows.outcome[i], conf) if known else None,
-                    None, None if np.isnan(rows.rates[i]) else float(rows.rates[i]))
+    transients = _transients(rows)
+    clicks = None if transients is None else transients[i][:, [transfer.push]]
+    checks = transfer_checks(transfer, base.threshold, base.training_rate,
+                             None if clicks is None else rows.peaks[i])
+    return checks.judge(Evidence(rows.outcome[i],
+                                 transfer.evidence(rows.outcome[i], conf) if known else None,
+                                 clicks, None if np.isnan(rows.rates[i]) else float(rows.rates[i])))
+
+
+def _transients(rows: StationRows) -> np.ndarray | None:
+    """Each row's rises and drops in N or N·m (floored), from its conformity evidence and
+    its demo's (n, 2, n_axes); None when the evidence is not known."""
+    n_axes = rows.demo.shape[1] // 2
+    own = rows.evidence[:, 2 + n_axes:2 + 3 * n_axes] + rows.demo
+    if not np.all(np.isfinite(own)):
+        return None
+    return np.exp(own).reshape(len(own), 2, n_axes)
 
 
 def weak_clicks(train_x: np.ndarray, train_y: Any, test_x: np.ndarray) -> np.ndarray:

@@ -163,6 +163,34 @@ def test_a_damaged_transfer_is_refused() -> None:
         Transfer.from_dict({"naive_bayes": None})
 
 
+def test_a_click_weak_for_its_push_fails_on_the_push_axis_only() -> None:
+    """Another demo's clicks are judged as shares of the run's own push, on the force axis
+    the good runs press hardest along; a torque axis's faint click is not judged."""
+    from mapcli.verdict import CLICKS, Evidence, transfer_checks
+
+    rng = np.random.default_rng(2)
+    axes = ("fx", "fz", "tz")
+    n = 10
+    peaks = np.column_stack([rng.normal(2, 0.1, n), rng.normal(20, 1, n), rng.normal(0.5, 0.02, n)])
+    transients = np.stack([np.stack([0.1 * p, 0.1 * p]) for p in peaks])  # clicks 10 % of push
+    outcomes = np.column_stack([np.full(n, math.log(3e-4)), peaks * 0.5])
+    labels = ["success"] * 8 + ["failure"] * 2
+    transfer = fit_transfer(outcomes, peaks, rng.normal(0, 0.05, (n, 2 + 4 * 3)), labels, axes,
+                            0.02, transients)
+    assert transfer.push == 1 and transfer.clicks.axes == ("fz",)
+    again = Transfer.from_dict(transfer.to_dict())
+    assert again.push == 1 and np.allclose(again.clicks.lo, transfer.clicks.lo)
+    peak = np.array([2.0, 40.0, 0.5])            # pressing twice as hard as any good run:
+    checks = transfer_checks(transfer, 0.5, None, peak)
+    assert checks.clicks.lo[0, 0] == pytest.approx(4.0)  # its click against 10 % of that
+    good_click = np.array([[4.0], [4.0]])        # 10 % of its push: like the good runs
+    weak_click = np.array([[0.4], [0.4]])        # 1 %: the snap did not happen
+    features = outcomes[0]
+    assert checks.judge(Evidence(features, None, good_click)).finding(CLICKS) is None
+    judged = checks.judge(Evidence(features, None, weak_click))
+    assert judged.finding(CLICKS) is not None and not judged.passed
+
+
 def test_a_good_only_transfer_is_judged_by_conformity() -> None:
     rng = np.random.default_rng(1)
     good = [outcome_of(_run(abs(rng.normal(2e-4, 5e-5)), rng.normal(10, 0.5)), [2])

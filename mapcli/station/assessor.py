@@ -209,14 +209,18 @@ class Assessor:
             run = aligned_to(run, self.demo)
             features = assess_features(self, run, jobs=jobs)
             feature_kind = self.feature_kind
-            if self.across_demos:
+            columns = list(axis_columns(self.demo.axes))
+            clicks = transients_of(run)[:, columns]
+            if self.across_demos:  # judged by how it ended, its clicks on the push axis
+                assert self.transfer is not None
                 features, conformity = self.transfer_evidence(run, features)
                 feature_kind = OUTCOME_KIND
+                checks = transfer_checks(self.transfer, self.threshold, self.training_rate,
+                                         outcome_of(run, columns).peak)
+                clicks = clicks[:, [self.transfer.push]]
             else:
                 conformity = self.conformity_evidence(run, features)
-            evidence = Evidence(features, conformity,
-                                transients_of(run)[:, list(axis_columns(self.demo.axes))],
-                                run.meta.wrench_rate_hz)
+            evidence = Evidence(features, conformity, clicks, run.meta.wrench_rate_hz)
             off_rate = checks.off_rate(evidence)  # then the rises and drops are not comparable
             reasons = run_reasons(self.demo, run, self.success_band,
                                   None if off_rate else self.transient_range)

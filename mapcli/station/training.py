@@ -58,6 +58,7 @@ from mapcli.outcome import Outcome, fit_transfer, outcome_of
 from mapcli.reasons import (
     click_guard_summary,
 )
+from mapcli.runs import transients_of
 
 # --- training -----------------------------------------------------------------
 from mapcli.station.kinds import (
@@ -152,6 +153,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
         good_evidence: list[np.ndarray] = []  # each success's conformity evidence
         evidence: list[np.ndarray] = []  # every run's conformity evidence (the transfer)
         outcomes: list[Outcome] = []  # every run's outcome (the transfer classifier)
+        transients: list[np.ndarray] = []  # every run's (2, n_axes) rises and drops
         for example in examples:
             name = example.demo or demo
             if name not in demos:
@@ -163,6 +165,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                     rows[k].append(values)
             evidence.append(evidence_of(demos[name], run, rows["transient"][-1]))
             outcomes.append(outcome_of(run, axis_columns(demos[name].axes)))
+            transients.append(transients_of(run)[:, list(axis_columns(demos[name].axes))])
             if example.label == SUCCESS:
                 clicks.append(relative_clicks(run, demos[name]))
                 good_evidence.append(evidence[-1])
@@ -225,7 +228,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
             classifier_payload["conformity"] = conformity.to_dict()
         transfer = fit_transfer(np.stack([o.values for o in outcomes]),
                                 np.stack([o.peak for o in outcomes]), np.stack(evidence),
-                                labels, axes, conformity_rate)
+                                labels, axes, conformity_rate, np.stack(transients))
         classifier_payload["transfer"] = transfer.to_dict()
         files = dict(snapshot.files)
         files[CLASSIFIER_FILE] = dump_joblib(classifier_payload)
