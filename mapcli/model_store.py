@@ -178,6 +178,8 @@ class ClassifierEntry:
     conformity: Mapping[str, Any] | None = None  # {"rate", "limit", "n_runs", "held_out_failed"}
     """The conformity check's summary (for ``info``); None: no check (too few good runs, or
     a model trained before mapcli had it)."""
+    transfer: Mapping[str, Any] | None = None  # {"push", "clicks"}: mapcli.outcome, for info
+    """What judges runs of another demo (for ``info``); None: a model from before it."""
 
     def to_dict(self) -> dict[str, Any]:
         data = self._to_dict()
@@ -191,6 +193,8 @@ class ClassifierEntry:
             data["click_guard"] = dict(self.click_guard)
         if self.conformity is not None:
             data["conformity"] = dict(self.conformity)
+        if self.transfer is not None:
+            data["transfer"] = dict(self.transfer)
         return data
 
     def _to_dict(self) -> dict[str, Any]:
@@ -226,7 +230,9 @@ class ClassifierEntry:
                                         else float(data["variance_prior_runs"])),
                    click_guard=_click_guard(data.get("click_guard")),
                    conformity=(dict(data["conformity"]) if isinstance(data.get("conformity"),
-                                                                      dict) else None))
+                                                                      dict) else None),
+                   transfer=(dict(data["transfer"]) if isinstance(data.get("transfer"), dict)
+                             else None))
 
 
 _CLICK_GUARD_LISTS = tuple(f"{change}_{what}" for change in ("rise", "drop")

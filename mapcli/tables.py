@@ -65,6 +65,12 @@ def train_line(summary: Any) -> str:
             f"{conformity_text(summary.conformity)}")
 
 
+def transfer_text(push: str) -> str:
+    """How runs of a demo the classifier was not trained against are judged
+    (docs/station.md, re-teaching the motion)."""
+    return f"judged by where a run ended, its final wrench and its {push.capitalize()} click"
+
+
 def conformity_text(conformity: Any) -> str:
     """The conformity check in words (a :class:`~mapcli.conformity.Conformity`, or the
     manifest's summary dict; None: no check)."""
@@ -108,6 +114,8 @@ def train_summary(console: Any, summary: Any) -> None:
                       markup=False)
     console.print(_pass_line(summary.threshold, summary.max_escape), markup=False)
     console.print(f"conformity: {conformity_text(summary.conformity)}", markup=False)
+    if summary.push_axis:
+        console.print(f"other demos: {transfer_text(summary.push_axis)}", markup=False)
     console.print(f"training accuracy:      {summary.train_accuracy:6.1%}")
     console.print(f"leave-one-out accuracy: {summary.loo_accuracy:6.1%}")
     c = summary.loo_confusion
@@ -184,6 +192,9 @@ def model_info(console: Any, snapshot: Any, this_version: str = "") -> None:
     console.print(f"  accuracy {c.loo_accuracy:.1%} leave-one-out")
     console.print(f"  variances {_variances_text(c.variance_prior_runs)}", markup=False)
     console.print(f"  conformity {conformity_text(c.conformity)}", markup=False)
+    if c.transfer:
+        console.print(f"  other demos {transfer_text(str(c.transfer.get('push', '')))}",
+                      markup=False)
     for line in click_guard_lines(c.click_guard):
         console.print(f"  {line}", markup=False)
     if c.pose_tf:

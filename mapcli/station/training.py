@@ -98,6 +98,7 @@ class TrainSummary:
     demos: tuple[str, ...] = ()       # every demo the runs were against (labels' demo column)
     conformity: Conformity | None = None  # the good runs' conformity (None: too few of them)
     good_only: bool = False               # trained on good runs alone: conformity only
+    push_axis: str | None = None          # another demo's runs: their click on this axis
 
     @property
     def demos_text(self) -> str:
@@ -244,7 +245,8 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
             variance_prior_runs=None if nb is None else nb.prior_runs,
             click_guard=(None if guard_clicks is None
                          else click_guard_summary(guard_clicks, demo)),
-            conformity=None if conformity is None else conformity_summary(conformity))
+            conformity=None if conformity is None else conformity_summary(conformity),
+            transfer={"push": axes[transfer.push], "clicks": transfer.clicks is not None})
         manifest = replace(snapshot.manifest, updated=now, classifier=classifier)
         write_model(directory, manifest, files)
     actual = np.array(labels) == SUCCESS
@@ -265,6 +267,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                   *([GOOD_ONLY_TEXT] if good_only else [])),
         good_only=good_only,
         demos=tuple(sorted(demos)), conformity=conformity,
+        push_axis=axes[transfer.push],
     )
 
 
