@@ -172,6 +172,13 @@ TRANSIENT_MIN_FACTOR = 1.1
 TRANSIENT_MIN_GOOD = 8
 """A range of fewer training successes than this gives no transient reasons."""
 
+CLICK_GUARD_MIN_GOOD = 5
+"""The click guard bites from this many training successes, as the conformity check does
+(:data:`mapcli.conformity.MIN_GOOD_RUNS`): its margin already widens with the spread of
+few runs. Chosen on the tuning logs: from 8, it left every ``modes`` split (5-7 good
+runs) unguarded (docs/method.md, the click guard). The reasons' lists keep
+:data:`TRANSIENT_MIN_GOOD`."""
+
 CLICK_GUARD_MARGIN = 1.5
 """A rise or drop weaker than the good runs' by more than this many times their range's
 log width fails the run for review (:func:`weak_click`; chosen on the tuning logs,
@@ -340,8 +347,9 @@ def weak_click(good: TransientRange, transients: np.ndarray) -> TransientReason 
     """The click guard: the run's rise or drop farthest below the good runs' range by
     more than :data:`CLICK_GUARD_MARGIN` times its log width (at least
     :data:`TRANSIENT_MIN_FACTOR`), or None; never from fewer than
-    :data:`TRANSIENT_MIN_GOOD` successes. ``transients`` (2, n_axes) in the range's units."""
-    return next((r for r in find_transient_reasons(good, transients, margin=CLICK_GUARD_MARGIN)
+    :data:`CLICK_GUARD_MIN_GOOD` successes. ``transients`` (2, n_axes) in the range's units."""
+    return next((r for r in find_transient_reasons(good, transients, margin=CLICK_GUARD_MARGIN,
+                                                   min_good=CLICK_GUARD_MIN_GOOD)
                  if r.direction == "below"), None)
 
 
@@ -398,9 +406,9 @@ def _range_factors(good: TransientRange, margin: float, min_factor: float
 def click_limits(good: TransientRange) -> np.ndarray | None:
     """The click guard's line (:func:`weak_click`): a run whose rise (row 0) or drop
     (row 1) on an axis is below this is failed for review, (2, n_axes) in the range's
-    units; None when the range is of fewer than :data:`TRANSIENT_MIN_GOOD` successes
+    units; None when the range is of fewer than :data:`CLICK_GUARD_MIN_GOOD` successes
     (no guard)."""
-    if good.n_success < TRANSIENT_MIN_GOOD:
+    if good.n_success < CLICK_GUARD_MIN_GOOD:
         return None
     lo, _, factor = _range_factors(good, CLICK_GUARD_MARGIN, TRANSIENT_MIN_FACTOR)
     return lo / factor

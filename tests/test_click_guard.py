@@ -21,7 +21,7 @@ from mapcli.evaluation import featurize, load_dataset
 from mapcli.ingest import IngestSettings
 from mapcli.reasons import (
     CLICK_GUARD_MARGIN,
-    TRANSIENT_MIN_GOOD,
+    CLICK_GUARD_MIN_GOOD,
     TransientRange,
     TransientReason,
     click_guard_summary,
@@ -47,7 +47,7 @@ def station(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 # --- the rule -------------------------------------------------------------------------
 
 
-def _range(lo: float, hi: float, n: int = TRANSIENT_MIN_GOOD) -> TransientRange:
+def _range(lo: float, hi: float, n: int = CLICK_GUARD_MIN_GOOD) -> TransientRange:
     values = np.linspace(lo, hi, n)[:, None, None] * np.ones((n, 2, 1))
     return transient_range(values, ("fz",))
 
@@ -60,7 +60,7 @@ def test_only_a_click_weaker_than_the_margin_allows_is_guarded() -> None:
     assert isinstance(found, TransientReason)
     assert (found.axis, found.change, found.direction) == ("fz", "rise", "below")
     assert weak_click(good, np.array([[1.5], [100.0]])) is None     # sharper: not guarded
-    few = _range(1.0, 2.0, TRANSIENT_MIN_GOOD - 1)
+    few = _range(1.0, 2.0, CLICK_GUARD_MIN_GOOD - 1)
     assert weak_click(few, np.array([[1e-3], [1e-3]])) is None     # too few good runs
     tight = _range(1.0, 1.0)                                        # a range of equal runs
     assert weak_click(tight, np.array([[1 / 1.09], [1.0]])) is None
@@ -87,8 +87,8 @@ def test_the_line_info_shows_is_the_line_the_guard_applies() -> None:
     np.testing.assert_allclose(summary["drop_below"], limits[1], rtol=1e-15)
     np.testing.assert_allclose(summary["rise_lo"], values.min(axis=0)[0], rtol=1e-15)
     json.dumps(summary)                                          # plain JSON, for the manifest
-    assert click_limits(_range(1.0, 2.0, TRANSIENT_MIN_GOOD - 1)) is None     # no guard
-    assert click_guard_summary(_range(1.0, 2.0, TRANSIENT_MIN_GOOD - 1), "d") is None
+    assert click_limits(_range(1.0, 2.0, CLICK_GUARD_MIN_GOOD - 1)) is None     # no guard
+    assert click_guard_summary(_range(1.0, 2.0, CLICK_GUARD_MIN_GOOD - 1), "d") is None
 
 
 def test_a_relative_range_is_scaled_by_the_demo_and_round_trips() -> None:

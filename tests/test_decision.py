@@ -221,10 +221,16 @@ def test_a_log_of_another_task_never_gets_a_pass(trained):
         record = _assess(model, foreign / log)
         assert record["verdict"] == "fail"
         assert record["p_success"] < record["threshold"]       # p says what the verdict says
-        assert record["reasons"][0]["kind"] == "conformity"    # and why, first
-        assert record["reasons"][0]["text"].startswith("unlike the good runs: ")
+        kinds = [reason["kind"] for reason in record["reasons"]]
+        assert "conformity" in kinds                           # unlike the good runs
+        first = record["reasons"][0]                           # and the decisive check, first:
+        assert first["kind"] in ("conformity", "transient")    # unlike them, or a weak click
+        if first["kind"] == "conformity":
+            assert first["text"].startswith("unlike the good runs: ")
+        else:
+            assert first["direction"] == "below" and kinds[1] == "conformity"
         if record["review"] is not None:                       # the classifier alone passed it
-            assert record["review"].startswith("unlike the good runs: ")
+            assert record["review"].startswith(first["text"].split(":")[0])
             assert record["review"] in record["warnings"]
 
 

@@ -259,9 +259,14 @@ class Assessor:
                      if self.across_demos and self.transfer is not None
                      else evidence_bases(self.demo.run, self.demo.axes))
             unlike_reason = conformity_reason(unlike.detail, checks.conformity.names, bases)
-            first_clicks = judged.findings[0].check == CLICKS
-            reasons = ((*reasons[:1], unlike_reason, *reasons[1:]) if first_clicks
-                       else (unlike_reason, *reasons))
+        if judged.findings and judged.findings[0].check == CLICKS:  # its reason first
+            weak = judged.findings[0].detail
+            rest = tuple(r for r in reasons if not (
+                isinstance(r, TransientReason)
+                and (r.axis, r.change, r.direction) == (weak.axis, weak.change, weak.direction)))
+            reasons = (weak, *(() if unlike_reason is None else (unlike_reason,)), *rest)
+        elif unlike_reason is not None:
+            reasons = (unlike_reason, *reasons)
         if judged.findings and (p_nb is None or p_nb >= line):
             first = judged.findings[0]
             guard = first.check
