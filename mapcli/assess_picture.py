@@ -22,6 +22,7 @@ import numpy as np
 
 from mapcli.labels import FAILURE, SUCCESS
 from mapcli.model.axes import AXES
+from mapcli.outcome import OUTCOME_KIND
 from mapcli.picture_parts import (
     _JITTER_SEED,
     AXIS_NAMES,
@@ -71,9 +72,12 @@ def assessment_figure(view: AssessView) -> Any:
     _verdict_frame(figure, colour)
     band, run, training = view.band, view.run_wrench, view.training
     good_runs = np.array(training.labels) == SUCCESS
-    strips = {axis: strip_word(float(view.votes[k]), passed, good_only=a.p_classifier is None,
-                               guard=a.guard, value=float(a.features[k]),
-                               good=training.features[good_runs, k])
+    assert view.strip_training is not None and view.strip_run is not None
+    assert view.strip_votes is not None
+    strips = {axis: strip_word(float(view.strip_votes[k]), passed,
+                               good_only=a.p_classifier is None, guard=a.guard,
+                               value=float(view.strip_run[k]),
+                               good=view.strip_training[good_runs, k])
               for k, axis in enumerate(band.axes)}
     words = picture_words(
         a, threshold=view.threshold, band=band, run=run,
@@ -127,9 +131,9 @@ def assessment_figure(view: AssessView) -> Any:
         ax.margins(x=0.01)
 
         fx = figure.add_subplot(cell[1], label=f"strip {axis}")
-        values = training.features[:, k]
+        values = view.strip_training[:, k]
         _strip(fx, values, training.labels, rng)
-        run_value = float(a.features[k])
+        run_value = float(view.strip_run[k])
         fx.axhline(run_value, color=RUN_COLOUR, linewidth=2.5, zorder=5)
         handles["value"] = fx.scatter([0.5], [run_value], marker="D", s=70, color=RUN_COLOUR,
                                       zorder=6)
@@ -154,7 +158,9 @@ def assessment_figure(view: AssessView) -> Any:
                "good training runs"),
               (Line2D([], [], color=FAILURE_COLOUR, marker="s", linewidth=0, markersize=8),
                "failed training runs"),
-              (handles["value"], "this run's difference from demo (right of each axis)")]
+              (handles["value"], "this run's final wrench (right of each axis)"
+               if a.feature_kind == OUTCOME_KIND else
+               "this run's difference from demo (right of each axis)")]
     if not training.labels.count(FAILURE):  # a good-only model: no failed runs drawn
         del legend[5]
     figure.legend([h for h, _ in legend], [t for _, t in legend], loc="lower center",

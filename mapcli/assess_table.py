@@ -24,6 +24,7 @@ from pathlib import PurePath
 from typing import Any, NamedTuple
 
 from mapcli.model.axes import AXES
+from mapcli.outcome import OUTCOME_KIND
 
 _ELLIPSIS = "…"
 
@@ -162,9 +163,12 @@ def _rows(results: Sequence[Any], names: Sequence[str], n_axes: int) -> list[_Ro
             continue
         verdict = (Text("PASS", style="bold green") if r.verdict == "pass"
                    else Text("FAIL", style="bold red"))
+        # per axis its first feature; for another demo's run (judged by how it ended)
+        # the final wrench on that axis, after the distance to the goal
+        first = 1 if getattr(r, "feature_kind", "") == OUTCOME_KIND else 0
         rows.append(_Row(verdict, name, _p_cell(r.p_success, getattr(r, "threshold", 0.5)),
-                         tuple(f"{v:.3f}" for v in r.features[:n_axes]), why_text(r),
-                         f"{r.elapsed_s:.2f}"))
+                         tuple(f"{v:.3f}" for v in r.features[first:first + n_axes]),
+                         why_text(r), f"{r.elapsed_s:.2f}"))
     return rows
 
 

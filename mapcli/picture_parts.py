@@ -19,6 +19,7 @@ from mapcli.errors import ModelError, ReportError, UnsafeModelFile, UsageError
 from mapcli.features import feature_width
 from mapcli.labels import FAILURE, SUCCESS
 from mapcli.model.axes import AXES, axis_columns
+from mapcli.outcome import OUTCOME_KIND
 from mapcli.reasons import Band
 
 PLOT_HINT = "pip install 'mapcli[plot]'"
@@ -74,6 +75,9 @@ class TrainingSet:
     loo_p_success: np.ndarray
     feature_kind: str
     axes: tuple[str, ...] = AXES
+    outcomes: np.ndarray | None = None
+    """(n_runs, 1 + n_axes) each run's outcome (:func:`mapcli.outcome.outcome_of`), or None
+    (a model from before it): what another demo's runs are drawn against."""
 
 
 def training_set(model_dir: str | os.PathLike[str]) -> TrainingSet:
@@ -97,6 +101,8 @@ def training_set(model_dir: str | os.PathLike[str]) -> TrainingSet:
         kind = str(payload["feature_kind"])
         axes = tuple(str(a) for a in payload.get("axes", AXES))
         axis_columns(axes)
+        outcomes = (None if payload.get("outcomes") is None
+                    else np.asarray(payload["outcomes"], dtype=float))
     except UnsafeModelFile:
         raise
     except Exception:
@@ -111,7 +117,9 @@ def training_set(model_dir: str | os.PathLike[str]) -> TrainingSet:
         logs = tuple("" for _ in labels)
     if loo.shape != (len(labels),):
         loo = np.full(len(labels), np.nan)
-    return TrainingSet(features, labels, logs, loo, kind, axes)
+    if outcomes is not None and outcomes.shape != (len(labels), 1 + len(axes)):
+        outcomes = None
+    return TrainingSet(features, labels, logs, loo, kind, axes, outcomes)
 
 
 @dataclass(frozen=True)
@@ -126,8 +134,12 @@ class AssessView:
         band: the band the run was judged against (:class:`~mapcli.reasons.Band`).
         demo_wrench: ndarray of shape (n_steps, n_axes), the demo's measured wrench.
         training: the classifier's training set (:class:`TrainingSet`).
-        votes: ndarray of shape (n_axes,), per-axis ``ln N(m_k | success) - ln N(m_k | failure)``
-            (seed eq. 7): positive axes speak for success, negative ones for failure.
+        votes: ndarray of shape (n_features,), per feature ``ln N(m_k | success) - ln N(m_k |
+            failure)`` (seed eq. 7) of the classifier that judged the run (the transfer
+            classifier for another demo's run): positive speak for success.
+        strip_training, strip_run, strip_votes: what each axis's strip draws, (n_runs,
+            n_axes), (n_axes,), (n_axes,): the training runs' feature of that axis, the
+            run's, and its vote (the residual; for another demo's run the final wrench).
         dtw_mean_cost_m: the DTW alignment's mean cost (metres of position mismatch).
         good_path_mm: the good runs' range of the same, millimetres (the model's
             conformity record), or None (no record, or another demo than theirs).
@@ -142,9 +154,12 @@ class AssessView:
     votes: np.ndarray
     dtw_mean_cost_m: float | None
     good_path_mm: tuple[float, float] | None = None
+    strip_training: np.ndarray | None = None
+    strip_run: np.ndarray | None = None
+    strip_votes: np.ndarray | None = None
 
 
-def axis_votes(classifier: Any, features: Sequence[float]) -> np.ndarray:
+def axis_votes(classifier: Any, features: Sequence[float] | np.ndarray) -> np.ndarray:
     """Per-axis log-likelihood ratio ``ln N(m_k|success) - ln N(m_k|failure)`` (seed eq. 7).
     (n_axes,); zeros for a good-only model (no classifier)."""
     if classifier is None:
@@ -171,15 +186,27 @@ def assessment_view(assessor: Any, assessment: Any, *, threshold: float,
     assert run is not None, "an Assessment made by Assessor.assess carries its run"
     cost = run.meta.alignment.dtw_mean_cost_m if run.meta.alignment is not None else None
     wrench = np.asarray(run.wrench)
+    training = training if training is not None else training_set(assessor.model_dir)
+    n = len(demo.axes)
+    features = np.asarray(assessment.features, dtype=float)
+    if assessment.feature_kind == OUTCOME_KIND:  # another demo's run: how it ended
+        votes = axis_votes(None if assessor.transfer is None else assessor.transfer.naive_bayes,
+                           features)
+        drawn = (np.full((len(training.labels), n), np.nan) if training.outcomes is None
+                 else training.outcomes[:, 1:])
+        strips = (drawn, features[1:], votes[1:])
+    else:
+        votes = axis_votes(assessor.classifier, features)
+        strips = (training.features[:, :n], features[:n], votes[:n])
     return AssessView(
         assessment=assessment, threshold=threshold,
         run_wrench=wrench[:, list(axis_columns(demo.axes))],
         band=run_band(demo, run, assessor.success_band),
         demo_wrench=np.asarray(demo.model.wrench, dtype=float),
-        training=training if training is not None else training_set(assessor.model_dir),
-        votes=axis_votes(assessor.classifier, assessment.features),
+        training=training, votes=votes,
         dtw_mean_cost_m=float(cost) if cost is not None else None,
-        good_path_mm=good_path_mm(assessor))
+        good_path_mm=good_path_mm(assessor),
+        strip_training=strips[0], strip_run=strips[1], strip_votes=strips[2])
 
 
 def good_path_mm(assessor: Any) -> tuple[float, float] | None:

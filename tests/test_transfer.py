@@ -206,3 +206,24 @@ def test_a_good_only_transfer_is_judged_by_conformity() -> None:
     judged = checks.judge(Evidence(stuck, transfer.evidence(stuck, np.zeros(6))))
     assert not judged.passed
     assert judged.findings[0].detail.feature == "end"
+
+
+def test_pictures_foxglove_and_the_table_show_another_demos_runs(
+        station: dict[str, Path], tmp_path: Path) -> None:
+    """The operator's views of a run judged by how it ended: the report picture and the
+    annotated log are written (exit as the verdicts), and the table's axis cells are the
+    final wrench the JSON names ``<axis> final``."""
+    logs = sorted(station["second"].glob("rep_0[1-3].mcap"))
+    done = run_mapcli("assess", *logs, "-m", station["model"], "--demo", "retaught",
+                      "--report", tmp_path / "report", "--annotate", tmp_path / "ann",
+                      "-j", 1)
+    assert done.returncode in (0, 1), done.stderr
+    assert sorted(p.name for p in (tmp_path / "report").iterdir()) == [
+        f"{log.stem}.png" for log in logs]
+    assert sorted(p.name for p in (tmp_path / "ann").iterdir()) == [log.name for log in logs]
+    records = _assess(station, "retaught", station["second"])
+    first = next(r for r in records if Path(r["log"]).name == logs[0].name)
+    row = next(line for line in done.stdout.splitlines() if logs[0].name in line)
+    cells = [c.strip() for c in row.split("│")]
+    assert f"{first['features']['fz final']:.3f}" in cells
+    assert f"{first['features']['fx final']:.3f}" in cells

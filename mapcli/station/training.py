@@ -231,6 +231,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
                                 np.stack([o.peak for o in outcomes]), np.stack(evidence),
                                 labels, axes, conformity_rate, np.stack(transients))
         classifier_payload["transfer"] = transfer.to_dict()
+        classifier_payload["outcomes"] = np.stack([o.values for o in outcomes]).tolist()
         files = dict(snapshot.files)
         files[CLASSIFIER_FILE] = dump_joblib(classifier_payload)
         now = utc_now()
