@@ -11,11 +11,13 @@ run *ends* with does not depend on who taught it:
   last :data:`OUTCOME_SHARE` of the run's steps, per modelled axis (N, N·m). A jammed
   part stops short of the goal; a seated snap or screw ends holding its own force.
 * **Transfer** (:func:`fit_transfer`): ``train`` fits a second Naive Bayes on the
-  training runs' outcomes (the seed's maximum-likelihood variances) and the good runs'
-  conformity on the outcome, the run's duration and its path's DTW mismatch relative to
-  its demo (each of which another demo's good runs share, measured on the tuning seeds).
-  ``assess`` against a demo the classifier was not trained against judges by these
-  instead of by features that move with the demo.
+  training runs' outcomes (the seed's maximum-likelihood variances) and keeps the good
+  runs' clicks on the push axis as shares of their own push, and their conformity on the
+  outcome, duration and path (which judges only a good-only model's runs of another
+  demo: with a classifier it failed more good runs than it caught failures). ``assess``
+  against a demo the classifier was not trained against judges by these
+  (:func:`mapcli.verdict.transfer_checks`) instead of by features that move with the
+  demo.
 
 Nothing here prints; the verdict composes these as it composes the station's own
 (:mod:`mapcli.verdict`).
@@ -39,6 +41,7 @@ OUTCOME_KIND = "outcome"
 OUTCOME_SHARE = 0.08
 """The share of the run's (aligned) steps at its end whose mean wrench is the wrench it
 ended with (docs/method.md: 4-15 % measured alike on the tuning seeds)."""
+
 
 def outcome_names(axes: Sequence[str]) -> tuple[str, ...]:
     """The name of each value of :func:`outcome_of` for the modelled ``axes``."""

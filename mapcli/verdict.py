@@ -294,10 +294,11 @@ def good_only_predict(train_x: np.ndarray, train_y: Any, test_x: np.ndarray) -> 
         return np.ones(len(test_x))
     demos = {row.tobytes() for row in train.demo}
     across = _transfer_checks(train, [SUCCESS] * len(train.rates), checks)
+    transients = _transients(test)
     out = np.empty(len(test_x))
     for i in range(len(test_x)):
         if across is not None and test.demo[i].tobytes() not in demos:
-            judged = _transfer_judge(test, i, across)
+            judged = _transfer_judge(test, i, across, transients)
         else:
             judged = checks.judge(_row_evidence(test, i, "transient", demos))
         out[i] = float(judged.passed)
@@ -327,9 +328,8 @@ def station_predict(train_x: np.ndarray, train_y: Any, test_x: np.ndarray) -> np
     """:data:`~mapcli.validation.Predict` of the ``mapcli`` row: ``train`` with its
     defaults on the training rows, then ``assess``'s verdict (:meth:`Checks.judge`) on
     each test row: the p(success) assess reports, a pass when ``>= ASSESS_THRESHOLD``.
-    Rows (n, width) are :func:`station_rows`. Conformity is judged only for test runs
-    against a demo the training runs were against (as assess: another demo's runs are
-    compared by the classifier alone). (m,)"""
+    Rows (n, width) are :func:`station_rows`. Test runs against a demo the training runs
+    were not against are judged as assess judges them, by :func:`transfer_checks`. (m,)"""
     from mapcli.decision import station_feature_kinds
     from mapcli.labels import SUCCESS
 
@@ -340,10 +340,11 @@ def station_predict(train_x: np.ndarray, train_y: Any, test_x: np.ndarray) -> np
     kind, checks = fit_station_checks(train, train_y)
     demos = {row.tobytes() for row in train.demo}
     across = _transfer_checks(train, train_y, checks)
+    transients = _transients(test)
     out = np.empty(len(test_x))
     for i in range(len(test_x)):
         if across is not None and test.demo[i].tobytes() not in demos:
-            out[i] = _transfer_judge(test, i, across).p_success
+            out[i] = _transfer_judge(test, i, across, transients).p_success
         else:
             out[i] = checks.judge(_row_evidence(test, i, kind, demos)).p_success
     return out
@@ -352,8 +353,9 @@ def station_predict(train_x: np.ndarray, train_y: Any, test_x: np.ndarray) -> np
 def _transfer_checks(train: StationRows, labels: Any, checks: Checks
                      ) -> tuple[Checks, Any] | None:
     """What assess judges another demo's runs by (:mod:`mapcli.outcome`): the transfer
-    classifier and its conformity, fitted on the training rows, at ``checks``' line and
-    rate; None when the rows' outcomes are not known."""
+    fitted on the training rows, with its checks at ``checks``' line and rate (the clicks
+    check is added per run, :func:`_transfer_judge`); None when the rows' outcomes are
+    not known."""
     from mapcli.conformity import CONFORMITY_RATE
     from mapcli.outcome import fit_transfer
 
@@ -382,13 +384,14 @@ def transfer_checks(transfer: Any, threshold: float, training_rate: TrainingRate
                   training_rate, rate_matters=False)
 
 
-def _transfer_judge(rows: StationRows, i: int, across: tuple[Checks, Any]) -> Judgement:
+def _transfer_judge(rows: StationRows, i: int, across: tuple[Checks, Any],
+                    transients: np.ndarray | None) -> Judgement:
     """Test row ``i`` of another demo judged as assess judges it: the transfer checks
-    (:func:`transfer_checks`, for this run's peak) on its outcome and clicks."""
+    (:func:`transfer_checks`, for this run's peak) on its outcome and clicks
+    (``transients``: :func:`_transients` of the rows)."""
     base, transfer = across
     conf = rows.evidence[i]
     known = transfer.conformity_applies and bool(np.all(np.isfinite(conf)))
-    transients = _transients(rows)
     clicks = None if transients is None else transients[i][:, [transfer.push]]
     checks = transfer_checks(transfer, base.threshold, base.training_rate,
                              None if clicks is None else rows.peaks[i])
