@@ -135,10 +135,11 @@ class Transfer:
         conf = np.asarray(conformity_evidence, dtype=float)
         return np.concatenate([outcome[:1], conf[:2], outcome[1:] / self.scale])
 
-    def bases(self, demo_duration_s: float) -> np.ndarray:
-        """What turns :meth:`evidence` into operator units against a demo of
-        ``demo_duration_s`` (:func:`mapcli.conformity.conformity_reason`)."""
-        return np.concatenate([[1e3, demo_duration_s, 1e3], self.scale])
+    def bases(self, demo_bases: np.ndarray) -> np.ndarray:
+        """What turns :meth:`evidence` into operator units against a demo whose evidence
+        bases are ``demo_bases`` (:func:`mapcli.conformity.evidence_bases`: its duration
+        and path units come first), for :func:`mapcli.conformity.conformity_reason`."""
+        return np.concatenate([[1e3], np.asarray(demo_bases, dtype=float)[:2], self.scale])
 
     def to_dict(self) -> dict[str, Any]:
         return {"naive_bayes": None if self.naive_bayes is None else self.naive_bayes.to_dict(),

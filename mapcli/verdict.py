@@ -293,12 +293,12 @@ def good_only_predict(train_x: np.ndarray, train_y: Any, test_x: np.ndarray) -> 
     if checks is None:
         return np.ones(len(test_x))
     demos = {row.tobytes() for row in train.demo}
-    across = _transfer_checks(train, [SUCCESS] * len(train.rates), checks)
+    transfer = _fit_transfer(train, [SUCCESS] * len(train.rates))
     transients = _transients(test)
     out = np.empty(len(test_x))
     for i in range(len(test_x)):
-        if across is not None and test.demo[i].tobytes() not in demos:
-            judged = _transfer_judge(test, i, across, transients)
+        if transfer is not None and test.demo[i].tobytes() not in demos:
+            judged = _transfer_judge(test, i, transfer, checks, transients)
         else:
             judged = checks.judge(_row_evidence(test, i, "transient", demos))
         out[i] = float(judged.passed)
@@ -339,23 +339,20 @@ def station_predict(train_x: np.ndarray, train_y: Any, test_x: np.ndarray) -> np
     train, test = split_station_rows(train_x, kinds), split_station_rows(test_x, kinds)
     kind, checks = fit_station_checks(train, train_y)
     demos = {row.tobytes() for row in train.demo}
-    across = _transfer_checks(train, train_y, checks)
+    transfer = _fit_transfer(train, train_y)
     transients = _transients(test)
     out = np.empty(len(test_x))
     for i in range(len(test_x)):
-        if across is not None and test.demo[i].tobytes() not in demos:
-            out[i] = _transfer_judge(test, i, across, transients).p_success
+        if transfer is not None and test.demo[i].tobytes() not in demos:
+            out[i] = _transfer_judge(test, i, transfer, checks, transients).p_success
         else:
             out[i] = checks.judge(_row_evidence(test, i, kind, demos)).p_success
     return out
 
 
-def _transfer_checks(train: StationRows, labels: Any, checks: Checks
-                     ) -> tuple[Checks, Any] | None:
-    """What assess judges another demo's runs by (:mod:`mapcli.outcome`): the transfer
-    fitted on the training rows, with its checks at ``checks``' line and rate (the clicks
-    check is added per run, :func:`_transfer_judge`); None when the rows' outcomes are
-    not known."""
+def _fit_transfer(train: StationRows, labels: Any) -> Any:
+    """What assess judges another demo's runs by: the :class:`~mapcli.outcome.Transfer`
+    of the training rows; None when their outcomes are not known."""
     from mapcli.conformity import CONFORMITY_RATE
     from mapcli.outcome import fit_transfer
 
@@ -363,10 +360,9 @@ def _transfer_checks(train: StationRows, labels: Any, checks: Checks
         return None
     n_axes = train.peaks.shape[1]
     names = tuple(f"f{k}" if force else f"t{k}" for k, force in enumerate(train.forces))
-    transfer = fit_transfer(train.outcome, train.peaks, train.evidence, list(labels),
-                            names or tuple(str(k) for k in range(n_axes)), CONFORMITY_RATE,
-                            _transients(train))
-    return transfer_checks(transfer, checks.threshold, checks.training_rate), transfer
+    return fit_transfer(train.outcome, train.peaks, train.evidence, list(labels),
+                        names or tuple(str(k) for k in range(n_axes)), CONFORMITY_RATE,
+                        _transients(train))
 
 
 def transfer_checks(transfer: Any, threshold: float, training_rate: TrainingRate | None = None,
@@ -384,18 +380,17 @@ def transfer_checks(transfer: Any, threshold: float, training_rate: TrainingRate
                   training_rate, rate_matters=False)
 
 
-def _transfer_judge(rows: StationRows, i: int, across: tuple[Checks, Any],
+def _transfer_judge(rows: StationRows, i: int, transfer: Any, checks: Checks,
                     transients: np.ndarray | None) -> Judgement:
     """Test row ``i`` of another demo judged as assess judges it: the transfer checks
-    (:func:`transfer_checks`, for this run's peak) on its outcome and clicks
-    (``transients``: :func:`_transients` of the rows)."""
-    base, transfer = across
+    (:func:`transfer_checks`, at ``checks``' line and rate, for this run's peak) on its
+    outcome and clicks (``transients``: :func:`_transients` of the rows)."""
     conf = rows.evidence[i]
     known = transfer.conformity_applies and bool(np.all(np.isfinite(conf)))
     clicks = None if transients is None else transients[i][:, [transfer.push]]
-    checks = transfer_checks(transfer, base.threshold, base.training_rate,
+    across = transfer_checks(transfer, checks.threshold, checks.training_rate,
                              None if clicks is None else rows.peaks[i])
-    return checks.judge(Evidence(rows.outcome[i],
+    return across.judge(Evidence(rows.outcome[i],
                                  transfer.evidence(rows.outcome[i], conf) if known else None,
                                  clicks, None if np.isnan(rows.rates[i]) else float(rows.rates[i])))
 

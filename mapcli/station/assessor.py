@@ -137,26 +137,27 @@ class Assessor:
         was trained against."""
         return self.other_demo is not None and self.transfer is not None
 
-    def checks(self) -> Checks:
+    def checks(self, peak: np.ndarray | None = None) -> Checks:
         """The model's parts as the verdict composes them (:class:`mapcli.verdict.Checks`):
-        against another demo, :func:`mapcli.verdict.transfer_checks`."""
+        against another demo, :func:`mapcli.verdict.transfer_checks` for a run of ``peak``
+        (n_axes,) |wrench| (None: without the clicks check)."""
         if self.across_demos:
             assert self.transfer is not None
-            return transfer_checks(self.transfer, self.threshold, self.training_rate)
+            return transfer_checks(self.transfer, self.threshold, self.training_rate, peak)
         return Checks(self.classifier, self.threshold, self.conformity, self.transient_range,
                       self.training_rate, rate_matters=self.feature_kind == "transient")
 
-    def transfer_evidence(self, run: Run, features: np.ndarray) -> tuple[np.ndarray,
-                                                                          np.ndarray | None]:
-        """Against another demo: the run's outcome (the transfer classifier's features)
-        and its conformity evidence across demos (None when the model has no check)."""
+    def transfer_conformity(self, run: Run, features: np.ndarray, outcome: np.ndarray
+                            ) -> np.ndarray | None:
+        """Against another demo: the run's conformity evidence across demos
+        (:meth:`mapcli.outcome.Transfer.evidence` of its ``outcome``), or None when the
+        check does not apply there (a model with a classifier)."""
         assert self.transfer is not None
-        outcome = outcome_of(run, axis_columns(self.demo.axes)).values
         if not self.transfer.conformity_applies:
-            return outcome, None
+            return None
         transient = (features if self.feature_kind == "transient"
                      else run_inputs(self.demo, run, "transient"))
-        return outcome, self.transfer.evidence(outcome, evidence_of(self.demo, run, transient))
+        return self.transfer.evidence(outcome, evidence_of(self.demo, run, transient))
 
     def conformity_evidence(self, run: Run, features: np.ndarray) -> np.ndarray | None:
         """The run's conformity evidence, or None when the check does not apply: no check
@@ -204,21 +205,20 @@ class Assessor:
         """
         started = time.perf_counter()
         name = run.meta.source.path if log is None else log
-        checks = self.checks()
+        feature_kind = OUTCOME_KIND if self.across_demos else self.feature_kind
         with naming(name or None):
             run = aligned_to(run, self.demo)
-            features = assess_features(self, run, jobs=jobs)
-            feature_kind = self.feature_kind
+            features = assess_features(self, run, jobs=jobs)  # also the sensor check
             columns = list(axis_columns(self.demo.axes))
             clicks = transients_of(run)[:, columns]
             if self.across_demos:  # judged by how it ended, its clicks on the push axis
                 assert self.transfer is not None
-                features, conformity = self.transfer_evidence(run, features)
-                feature_kind = OUTCOME_KIND
-                checks = transfer_checks(self.transfer, self.threshold, self.training_rate,
-                                         outcome_of(run, columns).peak)
+                ended = outcome_of(run, columns)
+                conformity = self.transfer_conformity(run, features, ended.values)
+                features, checks = ended.values, self.checks(ended.peak)
                 clicks = clicks[:, [self.transfer.push]]
             else:
+                checks = self.checks()
                 conformity = self.conformity_evidence(run, features)
             evidence = Evidence(features, conformity, clicks, run.meta.wrench_rate_hz)
             off_rate = checks.off_rate(evidence)  # then the rises and drops are not comparable
@@ -255,9 +255,9 @@ class Assessor:
         unlike_reason = None
         if unlike is not None:
             assert checks.conformity is not None
-            bases = (self.transfer.bases(demo_duration(self.demo.run))
-                     if self.across_demos and self.transfer is not None
-                     else evidence_bases(self.demo.run, self.demo.axes))
+            bases = evidence_bases(self.demo.run, self.demo.axes)
+            if self.across_demos and self.transfer is not None:
+                bases = self.transfer.bases(bases)
             unlike_reason = conformity_reason(unlike.detail, checks.conformity.names, bases)
         if judged.findings and judged.findings[0].check == CLICKS:  # its reason first
             weak = judged.findings[0].detail
@@ -284,12 +284,6 @@ class Assessor:
             demo=self.demo.name, model=str(self.model_dir),
             elapsed_s=time.perf_counter() - started, warnings=tuple(warnings),
             axes=self.demo.axes, reasons=reasons, run=run)
-
-
-def demo_duration(demo_run: Run) -> float:
-    """The demo's own duration, seconds (the unit of the duration evidence)."""
-    t = np.asarray(demo_run.t)
-    return float(t[-1] - t[0]) + float(t[1] - t[0])
 
 
 def assess_features(assessor: Assessor, run: Run, *, jobs: int | None = None) -> np.ndarray:
