@@ -43,6 +43,16 @@ OUTCOME_SHARE = 0.08
 ended with (docs/method.md: 4-15 % measured alike on the tuning seeds)."""
 
 
+TRANSFER_CLICK_MARGIN = 0.5
+"""Against another demo a push click weaker than the good runs' (as shares of each run's
+own push) by more than this many times their range's log width fails the run for review
+(:func:`mapcli.reasons.weak_click`; the station's own runs use
+:data:`~mapcli.reasons.CLICK_GUARD_MARGIN`, 1.5). The outcome alone shows little of a weak
+click, so the guard carries more here: chosen on the tuning seeds as the largest margin
+(on a 0.25 grid) that lets at most 5 % of another demo's failures pass on each seed
+(docs/method.md, "Demo transfer")."""
+
+
 def outcome_names(axes: Sequence[str]) -> tuple[str, ...]:
     """The name of each value of :func:`outcome_of` for the modelled ``axes``."""
     from mapcli.features import feature_names

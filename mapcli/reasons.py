@@ -343,12 +343,14 @@ def relative_transients(run_transients: np.ndarray, demo_transients: np.ndarray
             / np.maximum(np.asarray(demo_transients, dtype=float), TRANSIENT_FLOOR))
 
 
-def weak_click(good: TransientRange, transients: np.ndarray) -> TransientReason | None:
+def weak_click(good: TransientRange, transients: np.ndarray, *,
+               margin: float = CLICK_GUARD_MARGIN) -> TransientReason | None:
     """The click guard: the run's rise or drop farthest below the good runs' range by
-    more than :data:`CLICK_GUARD_MARGIN` times its log width (at least
-    :data:`TRANSIENT_MIN_FACTOR`), or None; never from fewer than
-    :data:`CLICK_GUARD_MIN_GOOD` successes. ``transients`` (2, n_axes) in the range's units."""
-    return next((r for r in find_transient_reasons(good, transients, margin=CLICK_GUARD_MARGIN,
+    more than ``margin`` times its log width (at least :data:`TRANSIENT_MIN_FACTOR`), or
+    None; never from fewer than :data:`CLICK_GUARD_MIN_GOOD` successes. ``transients``
+    (2, n_axes) in the range's units; ``margin``: :data:`CLICK_GUARD_MARGIN`, or across
+    demos :data:`mapcli.outcome.TRANSFER_CLICK_MARGIN`."""
+    return next((r for r in find_transient_reasons(good, transients, margin=margin,
                                                    min_good=CLICK_GUARD_MIN_GOOD)
                  if r.direction == "below"), None)
 

@@ -29,7 +29,7 @@ import numpy as np
 
 from mapcli.conformity import Conformity, Unconforming
 from mapcli.decision import TrainingRate, rate_differs
-from mapcli.reasons import TransientRange, TransientReason, weak_click
+from mapcli.reasons import CLICK_GUARD_MARGIN, TransientRange, TransientReason, weak_click
 
 RATE, CONFORMITY, CLICKS = "rate", "conformity", "clicks"
 """The checks' names (:attr:`Finding.check`; ``guard`` in ``assess``'s record)."""
@@ -95,6 +95,8 @@ class Checks:
         clicks: the good runs' rises and drops, in the units of :attr:`Evidence.clicks`.
         training_rate: the training runs' wrench rate, or None (not known).
         rate_matters: the classifier's features depend on the wrench rate (``transient``).
+        click_margin: how far below the good runs' clicks' range a click fails
+            (:func:`mapcli.reasons.weak_click`).
     """
 
     naive_bayes: Any
@@ -103,6 +105,7 @@ class Checks:
     clicks: TransientRange | None = None
     training_rate: TrainingRate | None = None
     rate_matters: bool = True
+    click_margin: float = CLICK_GUARD_MARGIN
 
     @property
     def pass_line(self) -> float:
@@ -134,7 +137,8 @@ class Checks:
     def check_clicks(self, evidence: Evidence, line: float) -> Finding | None:
         if self.clicks is None or evidence.clicks is None or self.off_rate(evidence):
             return None
-        weak: TransientReason | None = weak_click(self.clicks, evidence.clicks)
+        weak: TransientReason | None = weak_click(self.clicks, evidence.clicks,
+                                                  margin=self.click_margin)
         return None if weak is None else Finding(CLICKS, _below(line), weak)
 
     def judge(self, evidence: Evidence, threshold: float | None = None) -> Judgement:
@@ -371,13 +375,15 @@ def transfer_checks(transfer: Any, threshold: float, training_rate: TrainingRate
     :class:`~mapcli.outcome.Transfer`): its classifier on the runs' outcomes at the
     model's pass line, or for a good-only model the good runs' conformity across demos;
     then the clicks check against the good runs' rises and drops scaled to this run's
-    ``peak`` |wrench| (n_axes,) on the push axis (None: no clicks check; the guard's own
-    margin, :func:`mapcli.reasons.weak_click`); the rate check only keeps clicks from
-    being compared at another rate (the outcome is not per sample)."""
+    ``peak`` |wrench| (n_axes,) on the push axis (None: no clicks check), at the tighter
+    margin :data:`~mapcli.outcome.TRANSFER_CLICK_MARGIN`; the rate check only keeps
+    clicks from being compared at another rate (the outcome is not per sample)."""
+    from mapcli.outcome import TRANSFER_CLICK_MARGIN
+
     return Checks(transfer.naive_bayes, threshold,
                   transfer.conformity if transfer.conformity_applies else None,
                   None if peak is None else transfer.clicks_for(peak),
-                  training_rate, rate_matters=False)
+                  training_rate, rate_matters=False, click_margin=TRANSFER_CLICK_MARGIN)
 
 
 def _transfer_judge(rows: StationRows, i: int, transfer: Any, checks: Checks,

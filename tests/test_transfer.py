@@ -191,6 +191,33 @@ def test_a_click_weak_for_its_push_fails_on_the_push_axis_only() -> None:
     assert judged.finding(CLICKS) is not None and not judged.passed
 
 
+def test_another_demos_click_guard_is_tighter_than_the_stations() -> None:
+    """Against another demo the push click fails at TRANSFER_CLICK_MARGIN below the good
+    runs' range (of shares of their own push), where the station's own guard
+    (CLICK_GUARD_MARGIN) would still let it by."""
+    from mapcli.outcome import TRANSFER_CLICK_MARGIN
+    from mapcli.reasons import CLICK_GUARD_MARGIN, weak_click
+    from mapcli.verdict import CLICKS, Evidence, transfer_checks
+
+    assert TRANSFER_CLICK_MARGIN < CLICK_GUARD_MARGIN
+    n = 8
+    peaks = np.column_stack([np.full(n, 20.0)])
+    shares = np.linspace(0.08, 0.12, n)             # the good runs' clicks: 8-12 % of push
+    transients = np.stack([np.stack([[s * 20.0], [s * 20.0]]) for s in shares])
+    outcomes = np.column_stack([np.full(n, math.log(3e-4)), peaks * 0.5])
+    transfer = fit_transfer(outcomes, peaks, np.random.default_rng(3).normal(0, 0.05, (n, 6)),
+                            ["success"] * n, ("fz",), 0.02, transients)
+    checks = transfer_checks(transfer, 0.5, None, np.array([20.0]))
+    width = 0.12 / 0.08
+    tight = 0.08 / width ** TRANSFER_CLICK_MARGIN    # the lines, as shares of the push
+    loose = 0.08 / width ** CLICK_GUARD_MARGIN
+    between = np.full((2, 1), 20.0 * (tight + loose) / 2)
+    assert checks.judge(Evidence(outcomes[0], None, between)).finding(CLICKS) is not None
+    assert weak_click(checks.clicks, between) is None      # the station's own margin
+    above = np.full((2, 1), 20.0 * tight * 1.01)
+    assert checks.judge(Evidence(outcomes[0], None, above)).finding(CLICKS) is None
+
+
 def test_a_good_only_transfer_is_judged_by_conformity() -> None:
     rng = np.random.default_rng(1)
     good = [outcome_of(_run(abs(rng.normal(2e-4, 5e-5)), rng.normal(10, 0.5)), [2])

@@ -313,6 +313,6 @@ def other_demo_text(name: str, trained: Sequence[str]) -> str:
             "the run is judged by how it ended (distance to the goal, final wrench) against "
             "the training runs, not by the full check (the classifier's features and the "
             "good runs' conformity move with the demo; on "
-            "simulated logs 5-8 % of another demo's failures passed and 9-11 % of its good "
+            "simulated logs 1-5 % of another demo's failures passed and 12-22 % of its good "
             f"runs failed); label runs of {name!r} and train on them with the others "
             "(labels.csv's demo column) for the full check")
