@@ -220,7 +220,9 @@ Corpora:
   leave-one-out (docs/performance.md); the Student-t Naive Bayes was reverted after its
   HIRO and sample-log rows were seen; the click guard's two tied choices were settled
   after its HIRO `demos` row; the conformity check's HIRO cost (states 98.2 -> 85.5 %)
-  was seen after its limit was chosen on seeds 1-3 and left as it was (docs/method.md).
+  was seen after its limit was chosen on seeds 1-3 and left as it was (docs/method.md:
+  dataset2 repeats a condition every fifth run, which the file-order deal puts in one
+  fold; on random deals, `--shuffle 1-10`, HIRO states is 96.4 % on average).
 - **{few}**: the same sample logs with every success but only the first {k} failures
   of each dataset (`mapcli evaluate --failures {k}`): a real station has far more good
   parts than labelled failed ones, and the balanced datasets above do not show what that
@@ -265,7 +267,9 @@ drops, the run's own duration and its DTW mismatch with the demo). The default f
 kind was not chosen by these tables.
 
 Protocols, each counted once in every mean: `states` is stratified {folds}-fold
-cross-validation within a dataset (seed Table II, row 1); `demos` trains on one dataset and
+cross-validation within a dataset (seed Table II, row 1; each class's runs dealt to the
+folds round robin in the labels file's order, `--shuffle SEED` for a seeded random order);
+`demos` trains on one dataset and
 assesses the task's other datasets, each against its own demo (Table II, row 2); `loo` is
 leave-one-out within a dataset (Table III); `modes` leaves one failure mode out (per mode:
 train on the other modes' failures and two thirds of the successes, assess that mode's

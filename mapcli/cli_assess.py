@@ -311,6 +311,11 @@ def evaluate(
     folds: Annotated[int, typer.Option(
         metavar="K", callback=at_least(2),
         help="K stratified folds for the states protocol.")] = 5,
+    shuffle: Annotated[int | None, typer.Option(
+        metavar="SEED", callback=at_least(0),
+        help="Deal runs to the states folds and modes splits in a random order drawn "
+             "from SEED instead of the labels file's order (runs recorded in a repeating "
+             "order of conditions).")] = None,
     corpus: Annotated[str, typer.Option(
         metavar="TEXT", help="What the datasets are: heads the markdown, labels the JSON.")] = "",
     json_lines: Annotated[bool, typer.Option("--json", help="JSON Lines on stdout.")] = False,
@@ -373,7 +378,8 @@ def evaluate(
             data = [featurize(d, jobs=jobs, cache=cache, progress=advance, cluster=workers)
                     for d in loaded]
         results = EvaluationTables(run_protocols(data, protocols=protocols, methods=methods,
-                                                 folds=folds), corpus=corpus, folds=folds)
+                                                 folds=folds, shuffle=shuffle),
+                                   corpus=corpus, folds=folds, shuffle=shuffle)
     except MapcliError as error:
         _fail(error)
     from mapcli import tables

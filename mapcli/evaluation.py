@@ -228,26 +228,32 @@ def _predictor(method: str) -> Predict:
 
 
 def held_out(data: FeaturizedDataset, method: str, protocol: str,
-             folds: int = DEFAULT_FOLDS) -> np.ndarray:
+             folds: int = DEFAULT_FOLDS, shuffle: int | None = None) -> np.ndarray:
     """Held-out p(success) (or pass 1/0) of each run of one dataset. (n,)
 
-    ``protocol``: ``states`` (stratified ``folds``-fold) or ``loo`` (leave-one-out).
+    ``protocol``: ``states`` (stratified ``folds``-fold, dealt in file order or for a
+    ``shuffle`` seed in a seeded random order) or ``loo`` (leave-one-out).
     """
     x, predict = _inputs(data, method), _predictor(method)
     if protocol == "loo":
         return validation.cross_validate(x, data.labels, None, predict)
-    return validation.cross_validate(x, data.labels, folds, predict, stratified=True)
+    return validation.cross_validate(x, data.labels, folds, predict, stratified=True,
+                                     shuffle=shuffle)
 
 
-def mode_splits(dataset: Dataset) -> list[tuple[np.ndarray, np.ndarray, str]]:
+def mode_splits(dataset: Dataset, shuffle: int | None = None
+                ) -> list[tuple[np.ndarray, np.ndarray, str]]:
     """The ``modes`` protocol's splits: (train indices, test indices, held-out mode) per
-    failure mode, in sorted mode order; none with fewer than two named modes."""
+    failure mode, in sorted mode order; none with fewer than two named modes. The
+    successes are dealt round robin in file order, or for a ``shuffle`` seed in the order
+    of :func:`mapcli.validation.deal_order`."""
     labels, modes = dataset.labels, dataset.modes or (None,) * len(dataset.labels)
     named = sorted({m for m, label in zip(modes, labels, strict=True)
                     if label == FAILURE and m})
     if len(named) < 2:
         return []
-    successes = [i for i, label in enumerate(labels) if label == SUCCESS]
+    successes = [int(i) for i in validation.deal_order(len(labels), shuffle)
+                 if labels[i] == SUCCESS]
     out = []
     for k, mode in enumerate(named):
         held = {i for j, i in enumerate(successes) if j % len(named) == k}
@@ -258,13 +264,13 @@ def mode_splits(dataset: Dataset) -> list[tuple[np.ndarray, np.ndarray, str]]:
     return out
 
 
-def held_out_modes(data: FeaturizedDataset, method: str
+def held_out_modes(data: FeaturizedDataset, method: str, shuffle: int | None = None
                    ) -> tuple[np.ndarray, np.ndarray, list[str | None]]:
     """Every run a ``modes`` split assesses, once: (indices, p(success), the held-out
     mode of each (None for a success))."""
     x, predict = _inputs(data, method), _predictor(method)
     index, p, held = [], [], []
-    for train, test, mode in mode_splits(data.dataset):
+    for train, test, mode in mode_splits(data.dataset, shuffle):
         index.append(test)
         p.append(predict(x[train], [data.labels[i] for i in train], x[test]))
         held += [mode if data.labels[i] == FAILURE else None for i in test]
@@ -281,9 +287,11 @@ def _score(task: str, protocol: str, dataset: str, method: str, labels: Sequence
 
 
 def evaluate(data: Sequence[FeaturizedDataset], *, protocols: Sequence[str] = PROTOCOLS,
-             methods: Sequence[str] = method_names(), folds: int = DEFAULT_FOLDS
-             ) -> list[Score]:
-    """Run the protocols over featurized datasets; ``methods``: see :func:`method_names`."""
+             methods: Sequence[str] = method_names(), folds: int = DEFAULT_FOLDS,
+             shuffle: int | None = None) -> list[Score]:
+    """Run the protocols over featurized datasets; ``methods``: see :func:`method_names`;
+    ``shuffle``: None, or the seed of the order runs are dealt to ``states`` folds and
+    ``modes`` splits in (:func:`mapcli.validation.stratified_folds`)."""
     scores: list[Score] = []
     by_task: dict[str, list[FeaturizedDataset]] = {}
     for d in data:
@@ -295,9 +303,10 @@ def evaluate(data: Sequence[FeaturizedDataset], *, protocols: Sequence[str] = PR
                 for protocol in ("states", "loo"):
                     if protocol in protocols:
                         scores.append(_score(task, protocol, d.dataset.name, method, d.labels,
-                                             held_out(d, method, protocol, folds)))
+                                             held_out(d, method, protocol, folds,
+                                                      shuffle)))
                 if "modes" in protocols and mode_splits(d.dataset):
-                    index, p, held = held_out_modes(d, method)
+                    index, p, held = held_out_modes(d, method, shuffle)
                     labels = [d.labels[i] for i in index]
                     scores.append(replace(_score(task, "modes", d.dataset.name, method,
                                                  labels, p), modes=tuple(held)))
@@ -403,6 +412,7 @@ class EvaluationTables:
     scores: list[Score]
     corpus: str = ""
     folds: int = DEFAULT_FOLDS
+    shuffle: int | None = None
     seed: dict[str, dict[str, list[float]]] = field(default_factory=lambda: SEED_RESULTS)
     summaries: list[Summary] = field(init=False)
 

@@ -68,13 +68,20 @@ def folds(n: int, count: int | None) -> list[np.ndarray]:
     return [np.arange(n)[i::count] for i in range(count)]
 
 
-def stratified_folds(labels: Sequence[str], count: int) -> list[np.ndarray]:
+def stratified_folds(labels: Sequence[str], count: int, shuffle: int | None = None
+                     ) -> list[np.ndarray]:
     """Test indices of ``count`` stratified folds, deterministic.
 
     Each class's examples, in file order, are dealt round-robin to the folds, the
     failures continuing where the successes stopped (so fold sizes differ by one at
     most); with at least ``count`` examples of each class every fold holds both
     classes. ``count >= n`` is leave-one-out. Empty folds are dropped.
+
+    Args:
+        shuffle: None: deal in file order; a seed: deal in the order of a permutation
+            drawn from it (:func:`deal_order`), for runs recorded in a repeating order
+            of conditions, which the file-order deal puts in one fold when the period
+            is ``count``.
 
     Returns:
         Sorted index arrays, one per fold, together a partition of ``range(n)``.
@@ -85,15 +92,25 @@ def stratified_folds(labels: Sequence[str], count: int) -> list[np.ndarray]:
     assigned: list[list[int]] = [[] for _ in range(count)]
     turn = 0
     for is_success in (True, False):
-        for i, label in enumerate(labels):
-            if (label == SUCCESS) == is_success:
-                assigned[turn % count].append(i)
+        for i in deal_order(n, shuffle):
+            if (labels[i] == SUCCESS) == is_success:
+                assigned[turn % count].append(int(i))
                 turn += 1
     return [np.array(sorted(f)) for f in assigned if f]
 
 
+def deal_order(n: int, shuffle: int | None) -> np.ndarray:
+    """The order ``n`` examples are dealt to folds in: file order, or for a ``shuffle``
+    seed a permutation from numpy's default generator seeded with it (the same on every
+    machine). (n,)"""
+    if shuffle is None:
+        return np.arange(n)
+    return np.random.default_rng(shuffle).permutation(n)
+
+
 def cross_validate(x: np.ndarray, labels: Sequence[str], count: int | None = None,
-                   predict: Predict = nb_predict, *, stratified: bool = False) -> np.ndarray:
+                   predict: Predict = nb_predict, *, stratified: bool = False,
+                   shuffle: int | None = None) -> np.ndarray:
     """Held-out prediction of each example, from ``predict`` trained on the other folds.
 
     Args:
@@ -101,13 +118,14 @@ def cross_validate(x: np.ndarray, labels: Sequence[str], count: int | None = Non
         labels: (n,) ``"success"`` / ``"failure"``.
         count: number of folds; None: leave-one-out.
         stratified: :func:`stratified_folds` rather than interleaved :func:`folds`.
+        shuffle: the stratified folds' deal order (:func:`stratified_folds`).
     Returns:
         (n,) p(success) (or pass 1/0).
     """
     labels = list(labels)
     n = len(labels)
     out = np.empty(n)
-    splits = (stratified_folds(labels, count) if stratified and count is not None
+    splits = (stratified_folds(labels, count, shuffle) if stratified and count is not None
               else folds(n, count))
     for test in splits:
         train = np.setdiff1d(np.arange(n), test)

@@ -76,6 +76,26 @@ def test_stratified_folds_partition_the_runs_with_both_classes_in_every_fold():
     assert [f[0] for f in found] == [0, 1, 2, 3, 4]
 
 
+def test_a_shuffled_deal_spreads_a_condition_that_recurs_every_k_runs():
+    """Runs recorded in a repeating order of 5 conditions: the file-order deal of 5 folds
+    puts every run of a condition in one fold (so no training split shows it); a seeded
+    deal spreads them, stays stratified and is the same for the same seed."""
+    labels = [SUCCESS] * 25 + [FAILURE] * 10
+    recurring = [i for i in range(25) if i % 5 == 3]   # one condition in five
+    file_order = stratified_folds(labels, 5)
+    assert sum(bool(set(f) & set(recurring)) for f in file_order) == 1
+    dealt = stratified_folds(labels, 5, shuffle=1)
+    assert sorted(np.concatenate(dealt).tolist()) == list(range(35))
+    assert sum(bool(set(f) & set(recurring)) for f in dealt) >= 3
+    for fold in dealt:
+        assert sum(labels[i] == SUCCESS for i in fold) == 5
+        assert sum(labels[i] == FAILURE for i in fold) == 2
+    assert [f.tolist() for f in stratified_folds(labels, 5, shuffle=1)] == \
+        [f.tolist() for f in dealt]
+    assert [f.tolist() for f in stratified_folds(labels, 5, shuffle=2)] != \
+        [f.tolist() for f in dealt]
+
+
 def test_stratified_folds_at_least_n_is_leave_one_out():
     labels = [SUCCESS, FAILURE, SUCCESS]
     assert [f.tolist() for f in stratified_folds(labels, 3)] == [[0], [1], [2]]
@@ -317,6 +337,38 @@ def test_evaluate_markdown_says_where_mapcli_stands_from_the_numbers(task_dir, c
     assert "pooled accuracy [95% CI]" in text
 
 
+def test_evaluate_shuffle_deals_as_the_labels_file_in_that_order_would(task_dir, cli_cache,
+                                                                     tmp_path):
+    """--shuffle SEED deals the states folds as the file order would if labels.csv listed
+    the runs in numpy's default_rng(SEED) permutation; the heading says it was shuffled."""
+    import csv
+    import shutil
+
+    copy = tmp_path / "toy_snap_fit" / "dataset1"
+    shutil.copytree(task_dir / "dataset1", copy)
+    rows = list(csv.reader((copy / "labels.csv").open()))
+    order = np.random.default_rng(7).permutation(len(rows) - 1)
+    with (copy / "labels.csv").open("w", newline="") as fh:
+        csv.writer(fh).writerows([rows[0]] + [rows[1 + i] for i in order])
+    args = ("--protocol", "states", "--folds", "2", "--features", "paper", "--json",
+            "--cache", cli_cache, "-j", "1")
+
+    def states(*given: object) -> dict[str, object]:
+        result = run_mapcli("evaluate", *given, *args)
+        assert result.returncode == 0, result.stderr
+        return {r["method"]: (r["n"], r["confusion"], r["brier"])
+                for r in map(json.loads, result.stdout.splitlines()) if r["record"] == "score"}
+
+    shuffled = states(task_dir / "dataset1", "--shuffle", "7")
+    assert shuffled == states(copy)
+    assert all(n == 8 for n, _, _ in shuffled.values())   # every run assessed once
+    assert shuffled != states(task_dir / "dataset1")       # another deal than file order
+    markdown = run_mapcli("evaluate", task_dir / "dataset1", "--shuffle", "7", "--markdown",
+                          "--protocol", "states", "--folds", "2", "--features", "paper",
+                          "--cache", cli_cache, "-j", "1")
+    assert "runs dealt in a random order (--shuffle 7)" in markdown.stdout
+
+
 def test_markdown_groups_each_method_by_its_computed_standing(featurized):
     from mapcli import tables
 
@@ -403,6 +455,11 @@ def test_mode_splits_leave_each_failure_mode_out_and_assess_every_run_once():
     one_mode = Dataset("t", "d", Path("demo.mcap"), dataset.logs, labels,
                        (None,) * 6 + ("jam",) * 5)
     assert mode_splits(one_mode) == []                # nothing to leave out
+    shuffled = mode_splits(dataset, shuffle=3)        # successes dealt in another order
+    assert [mode for _, _, mode in shuffled] == ["jam", "snap", "tilt"]
+    assert sorted(np.concatenate([test for _, test, _ in shuffled])) == list(range(11))
+    assert [sum(labels[i] == "success" for i in test) for _, test, _ in shuffled] == [2, 2, 2]
+    assert any(set(a[1]) != set(b[1]) for a, b in zip(splits, shuffled, strict=True))
 
 
 def test_escapes_by_mode_counts_the_failures_each_held_out_mode_passed():
