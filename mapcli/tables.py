@@ -253,13 +253,13 @@ _PROTOCOL_TITLES = {
     "loo": "Leave-one-out over one dataset (seed Table III)",
     "modes": "Unseen failure modes: each failure mode left out of training in turn",
 }
-def protocol_title(protocol: str, folds: int, shuffle: int | None = None) -> str:
-    """The heading of a protocol's tables; ``shuffle``: the seed the runs were dealt to
-    folds with (``evaluate --shuffle``), or None (file order)."""
-    title = _PROTOCOL_TITLES[protocol].format(folds=folds)
-    if shuffle is not None and protocol in ("states", "modes"):
-        title += f", runs dealt in a random order (--shuffle {shuffle})"
-    return title
+
+
+def _dealt(protocol: str, shuffle: int | None) -> str:
+    """What a protocol's title adds when ``evaluate --shuffle`` dealt its runs."""
+    if shuffle is None or protocol not in ("states", "modes"):
+        return ""
+    return f" (runs dealt in a random order, --shuffle {shuffle})"
 
 
 _SUMMARY_COLUMNS = ("method", "datasets", "mean accuracy", "pooled accuracy [95% CI]",
@@ -319,8 +319,7 @@ def evaluation_table(console: Any, report: Any, methods: list[str]) -> None:
     if report.corpus:
         console.print(f"[bold]{report.corpus}[/bold]", markup=True, highlight=False)
     for protocol in report.protocols:
-        dealt = (f" (--shuffle {report.shuffle})"
-                 if report.shuffle is not None and protocol in ("states", "modes") else "")
+        dealt = _dealt(protocol, report.shuffle)
         table = _eval_table("task", "dataset", "seed", *methods, left=2,
                             title=f"protocol {protocol}{dealt}: accuracy per dataset")
         for row in _eval_rows(report, protocol, methods):
@@ -382,7 +381,8 @@ def evaluation_markdown(report: Any, methods: list[str], command: str) -> str:
     ``mapcli`` stands, computed from the numbers."""
     out = [f"## {report.corpus or 'Evaluation'}", ""]
     for protocol in report.protocols:
-        out.append(f"### {protocol_title(protocol, report.folds, report.shuffle)}\n")
+        title = _PROTOCOL_TITLES[protocol].format(folds=report.folds)
+        out.append(f"### {title}{_dealt(protocol, report.shuffle)}\n")
         out.append("| task | dataset | seed | " + " | ".join(methods) + " |")
         out.append("|---" * (3 + len(methods)) + "|")
         out.extend("| " + " | ".join(row) + " |" for row in _eval_rows(report, protocol, methods))

@@ -366,7 +366,7 @@ def test_evaluate_shuffle_deals_as_the_labels_file_in_that_order_would(task_dir,
     markdown = run_mapcli("evaluate", task_dir / "dataset1", "--shuffle", "7", "--markdown",
                           "--protocol", "states", "--folds", "2", "--features", "paper",
                           "--cache", cli_cache, "-j", "1")
-    assert "runs dealt in a random order (--shuffle 7)" in markdown.stdout
+    assert "within each dataset (runs dealt in a random order, --shuffle 7)" in markdown.stdout
 
 
 def test_markdown_groups_each_method_by_its_computed_standing(featurized):
