@@ -17,7 +17,8 @@
 Each root holds ``TASK/datasetN`` folders (demo.mcap + labels.csv). Each corpus is
 evaluated once, in this process, by the same library calls as ``mapcli evaluate``
 (``featurize``, ``evaluate``, ``tables.evaluation_markdown``) with a feature cache per
-corpus under ``--cache``; the page shows the equivalent command. ``--task`` (repeatable)
+corpus under ``--cache``; the page shows the equivalent command. ``states`` is also run
+dealt by the ``--shuffle`` seeds :data:`DEALS` for the rows :data:`DEAL_METHODS`. ``--task`` (repeatable)
 keeps only the named tasks, for a quick check of this script. Nothing of the data is
 written anywhere but the cache and the page.
 """
@@ -49,6 +50,14 @@ from mapcli.evaluation import (
 from mapcli.features import DEFAULT_FEATURE_KIND, FEATURE_KINDS
 from mapcli.labels import FAILURE
 from mapcli.validation import ASSESS_THRESHOLD
+
+DEALS = (1, 2, 3, 4, 5)
+"""The ``evaluate --shuffle`` seeds of the page's ``states`` under random deals: the file
+order's round-robin deal holds out a condition that recurs every K runs in one fold (HIRO's
+dataset2, docs/method.md), so ``states`` is shown dealt these ways too."""
+
+DEAL_METHODS = (STATION, GOOD_ONLY, "trivial")
+"""The rows shown under random deals (the cheap ones; the full tables keep file order)."""
 
 FEW_FAILURES = 4
 """The sample logs are shown again with every success and only this many failures a
@@ -170,6 +179,34 @@ def _headline(reports: list[tuple[Corpus, EvaluationTables]]) -> list[str]:
                "run's verdicts agreed (the cautious reading).")
     out.append("")
     return out + _escapes(reports, methods)
+
+
+def _accuracy(report: EvaluationTables, protocol: str, method: str) -> float | None:
+    summary = report.summary(protocol, method)
+    return None if summary is None else summary.pooled.accuracy
+
+
+def _deals(dealt: list[tuple[Corpus, dict[int | None, EvaluationTables]]]) -> list[str]:
+    """The ``states`` table under random deals: per corpus and row, the pooled accuracy
+    on the file-order deal and on each ``--shuffle`` seed, and their mean."""
+    out = ["## `states` under random deals (`mapcli evaluate --protocol states --shuffle S`)",
+           "", "The tables below deal each class's runs to the folds round robin in the "
+           "labels file's order; a condition that recurs every 5th run then sits in one "
+           "fold. Here each corpus is also dealt by seeded random orders (pooled accuracy; "
+           "mean over the seeds):", "",
+           "| corpus | method | file order | " + " | ".join(f"S = {d}" for d in DEALS)
+           + " | mean of S |", "|---" * (4 + len(DEALS)) + "|"]
+    for corpus, by_deal in dealt:
+        for method in DEAL_METHODS:
+            first = _accuracy(by_deal[None], "states", method)
+            shuffled = [a for d in DEALS if (a := _accuracy(by_deal[d], "states", method))
+                        is not None]
+            if first is None or len(shuffled) != len(DEALS):
+                continue
+            out.append(f"| {corpus.key} | `{method}` | {first:.1%} | "
+                       + " | ".join(f"{a:.1%}" for a in shuffled)
+                       + f" | {sum(shuffled) / len(shuffled):.1%} |")
+    return [*out, ""]
 
 
 def _hiro_note(report: EvaluationTables) -> list[str]:
@@ -323,6 +360,7 @@ def main(argv: list[str] | None = None) -> int:
     if skipped:
         raise SystemExit(f"the page needs every baseline; missing: {', '.join(skipped)}")
     reports: list[tuple[Corpus, EvaluationTables]] = []
+    dealt: list[tuple[Corpus, dict[int | None, EvaluationTables]]] = []
     sections: list[str] = []
     for corpus in corpora:
         folders = _datasets(corpus.root, args.task)
@@ -340,6 +378,10 @@ def main(argv: list[str] | None = None) -> int:
         report = EvaluationTables(evaluate(data, methods=methods, folds=args.folds),
                                   corpus=corpus.label, folds=args.folds)
         reports.append((corpus, report))
+        dealt.append((corpus, {None: report, **{
+            seed: EvaluationTables(evaluate(data, protocols=("states",), methods=DEAL_METHODS,
+                                            folds=args.folds, shuffle=seed), folds=args.folds)
+            for seed in DEALS}}))
         text = tables.evaluation_markdown(
             report, methods, _command(folders, corpus.root, corpus.label, cache,
                                       corpus.failures))
@@ -352,7 +394,8 @@ def main(argv: list[str] | None = None) -> int:
                          few=corpora[1].key, k=FEW_FAILURES,
                          runs=len(corpora), default=DEFAULT_FEATURE_KIND, folds=args.folds,
                          prior=VARIANCE_PRIOR_RUNS)
-    page = intro + "\n".join(_headline(reports)) + "\n" + "\n".join(sections)
+    page = (intro + "\n".join(_headline(reports)) + "\n" + "\n".join(_deals(dealt)) + "\n"
+            + "\n".join(sections))
     args.out.write_text(page)
     print(f"wrote {args.out}", file=sys.stderr)
     return 0
