@@ -18,9 +18,9 @@ Each root holds ``TASK/datasetN`` folders (demo.mcap + labels.csv). Each corpus 
 evaluated once, in this process, by the same library calls as ``mapcli evaluate``
 (``featurize``, ``evaluate``, ``tables.evaluation_markdown``) with a feature cache per
 corpus under ``--cache``; the page shows the equivalent command. ``states`` is also run
-dealt by the ``--shuffle`` seeds :data:`DEALS` for the rows :data:`DEAL_METHODS`. ``--task`` (repeatable)
-keeps only the named tasks, for a quick check of this script. Nothing of the data is
-written anywhere but the cache and the page.
+dealt by the ``--shuffle`` seeds :data:`DEALS` for the rows :data:`DEAL_METHODS`.
+``--task`` (repeatable) keeps only the named tasks, for a quick check of this script.
+Nothing of the data is written anywhere but the cache and the page.
 """
 
 from __future__ import annotations
