@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -105,6 +106,18 @@ def _errors(report: EvaluationTables, protocol: str, method: str) -> str:
     return f"{escaped}/{summary.pooled.n_failure}, {rejected}/{summary.pooled.n_success}"
 
 
+def _per_protocol(reports: list[tuple[Corpus, EvaluationTables]], methods: list[str],
+                  cell: Callable[[EvaluationTables, str, str], str]) -> list[str]:
+    """A markdown table with a row per corpus and protocol and a ``cell`` per method."""
+    out = ["| corpus | protocol | " + " | ".join(f"`{m}`" for m in methods) + " |",
+           "|---" * (2 + len(methods)) + "|"]
+    for corpus, report in reports:
+        for protocol in report.protocols:
+            out.append(f"| {corpus.key} | {protocol} | "
+                       + " | ".join(cell(report, protocol, m) for m in methods) + " |")
+    return out
+
+
 def _escapes(reports: list[tuple[Corpus, EvaluationTables]], methods: list[str]) -> list[str]:
     out = ["## Escapes and false rejects (failed parts passed / failed parts, good parts "
            "failed / good parts)", "",
@@ -112,13 +125,7 @@ def _escapes(reports: list[tuple[Corpus, EvaluationTables]], methods: list[str])
            "never labelled. In `demos` each run is assessed against two other datasets' "
            "models, so its counts are of assessments, not of runs (twice the runs); its "
            "intervals and McNemar p count runs.", "",
-           "| corpus | protocol | " + " | ".join(f"`{m}`" for m in methods) + " |",
-           "|---" * (2 + len(methods)) + "|"]
-    for corpus, report in reports:
-        for protocol in report.protocols:
-            out.append(f"| {corpus.key} | {protocol} | "
-                       + " | ".join(_errors(report, protocol, m) for m in methods) + " |")
-    out.append("")
+           *_per_protocol(reports, methods, _errors), ""]
     out.append("Unseen failures, paired (`modes`, the same failed runs): the failures only "
                "`mapcli` stopped against those only the other method stopped, and McNemar's "
                "exact p.")
@@ -152,13 +159,7 @@ def _caught_pairs(report: EvaluationTables, method: str) -> tuple[int, int]:
 def _headline(reports: list[tuple[Corpus, EvaluationTables]]) -> list[str]:
     methods = [STATION, GOOD_ONLY, *BASELINES]
     out = ["## Headline: `mapcli` against the baselines (pooled accuracy [Wilson 95 %])", "",
-           "| corpus | protocol | " + " | ".join(f"`{m}`" for m in methods) + " |",
-           "|---" * (2 + len(methods)) + "|"]
-    for corpus, report in reports:
-        for protocol in report.protocols:
-            out.append(f"| {corpus.key} | {protocol} | "
-                       + " | ".join(_pooled(report, protocol, m) for m in methods) + " |")
-    out.append("")
+           *_per_protocol(reports, methods, _pooled), ""]
     for corpus, report in reports:
         if not corpus.reported:
             continue
