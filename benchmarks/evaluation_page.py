@@ -278,8 +278,9 @@ with the station's variance prior (each class's variances pulled towards the poo
 the order of events); pass line 0.5, and the checks of `mapcli/verdict.py` that `assess`
 composes: conformity to the training successes (a run unlike them fails; only for runs
 against a demo the successes were recorded against; `mapcli/conformity.py`, limit at 2 %
-false rejects chosen on tuning seeds 1-3) and the click check (a click far weaker than
-every training success's, relative to its demo's, fails; `station_predict` there): the
+false rejects chosen on tuning seeds 1-3) and the click check (a drop on the push axis,
+the snap, far weaker than every training success's, relative to its demo's, fails; chosen
+on tuning seeds 1-3; `station_predict` there): the
 row every claim is about; the p(success) it is scored on (Brier) is the one `assess`
 reports. **`good_only`** is the same trained on each split's successes alone (a station
 with no labelled failures: conformity and clicks, no classifier; pass/fail, no Brier).

@@ -218,19 +218,27 @@ def _table(rows: Sequence[_Row], axes: Sequence[str], folder: str, layout: _Layo
 
 def fitted_table(console: Any, results: Sequence[Any], *, wide: bool = False) -> Any:
     """The assess table of ``results`` (Assessment or AssessFailure records) for
-    ``console``: the fullest of :func:`_layouts` whose natural width (rich's
-    measurement, nothing cut) is at most ``console.width``, else the narrowest."""
+    ``console``: on a terminal the fullest of :func:`_layouts` whose natural width
+    (rich's measurement, nothing cut) is at most ``console.width``, else the narrowest;
+    off a terminal (a station script's log file) the fullest, whatever its width."""
     # One model per batch, so every assessed row has the same (the demo's live) axes.
     axes = next((r.axes for r in results if not hasattr(r, "error")), AXES)
     folder, names = common_folder([str(r.log) for r in results])
     rows = _rows(results, names, len(axes))
-    unbounded = console.options.update_width(max(console.width, 100_000))
     *fuller, last = _layouts(wide)
+    if not console.is_terminal:
+        return _table(rows, axes, folder, fuller[0])
     for layout in fuller:
         table = _table(rows, axes, folder, layout)
-        if console.measure(table, options=unbounded).maximum <= console.width:
+        if natural_width(console, table) <= console.width:
             return table
     return _table(rows, axes, folder, last)
+
+
+def natural_width(console: Any, renderable: Any) -> int:
+    """How wide ``renderable`` prints with nothing cut (rich's measurement), in cells."""
+    unbounded = console.options.update_width(max(console.width, 100_000))
+    return int(console.measure(renderable, options=unbounded).maximum)
 
 
 class AssessTable:
@@ -245,4 +253,13 @@ class AssessTable:
         self.rows.append(result)
 
     def print(self) -> None:
-        self.console.print(fitted_table(self.console, self.rows, wide=self.wide))
+        table = fitted_table(self.console, self.rows, wide=self.wide)
+        if self.console.is_terminal:
+            self.console.print(table)
+            return
+        width = self.console.width  # off a terminal nothing is cut: the table's own width
+        self.console.width = max(width, natural_width(self.console, table))
+        try:
+            self.console.print(table)
+        finally:
+            self.console.width = width

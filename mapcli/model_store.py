@@ -235,28 +235,24 @@ class ClassifierEntry:
                              else None))
 
 
-_CLICK_GUARD_LISTS = tuple(f"{change}_{what}" for change in ("rise", "drop")
-                           for what in ("below", "lo", "hi"))
-
-
 def _click_guard(data: Any) -> dict[str, Any] | None:
-    """The manifest's ``click_guard`` (mapcli.reasons.click_guard_summary), checked: one
-    finite number per axis in each list. None: no guard (or a manifest from before).
+    """The manifest's ``click_guard`` (mapcli.reasons.click_guard_summary), checked: the
+    push axis, and finite numbers for its line and the good runs' range. None: no guard,
+    or a manifest from before the guard judged the push axis alone (``axes`` lists of
+    every axis: retrain to see it).
 
     Raises:
         ValueError: a malformed entry.
     """
-    if data is None:
+    if data is None or (isinstance(data, dict) and "axes" in data and "axis" not in data):
         return None
     if (not isinstance(data, dict) or not isinstance(data.get("demo"), str)
             or not isinstance(data.get("n_success"), int)
-            or not isinstance(data.get("axes"), list)
-            or not all(isinstance(a, str) for a in data["axes"])):
+            or not isinstance(data.get("axis"), str)):
         raise ValueError("click_guard is malformed")
-    for key in _CLICK_GUARD_LISTS:
-        values = data.get(key)
-        if (not isinstance(values, list) or len(values) != len(data["axes"])
-                or not all(isinstance(v, int | float) and math.isfinite(v) for v in values)):
+    for key in ("drop_below", "drop_lo", "drop_hi"):
+        value = data.get(key)
+        if not isinstance(value, int | float) or not math.isfinite(value):
             raise ValueError(f"click_guard {key} is malformed")
     return dict(data)
 

@@ -43,16 +43,6 @@ OUTCOME_SHARE = 0.08
 ended with (docs/method.md: 4-15 % measured alike on the tuning seeds)."""
 
 
-TRANSFER_CLICK_MARGIN = 0.5
-"""Against another demo a push click weaker than the good runs' (as shares of each run's
-own push) by more than this many times their range's log width fails the run for review
-(:func:`mapcli.reasons.weak_click`; the station's own runs use
-:data:`~mapcli.reasons.CLICK_GUARD_MARGIN`, 1.5). The outcome alone shows little of a weak
-click, so the guard carries more here: chosen on the tuning seeds as the largest margin
-(on a 0.25 grid) that lets at most 5 % of another demo's failures pass on each seed
-(docs/method.md, "Demo transfer")."""
-
-
 def outcome_names(axes: Sequence[str]) -> tuple[str, ...]:
     """The name of each value of :func:`outcome_of` for the modelled ``axes``."""
     from mapcli.features import feature_names
@@ -183,6 +173,22 @@ class Transfer:
         return cls(nb, conformity, scale, clicks, push)
 
 
+def good_peaks(peaks: np.ndarray, good: np.ndarray) -> np.ndarray:
+    """The good runs' mean peak |wrench| per axis (every run's when none is good), at
+    least 1e-6: ``peaks`` (n, n_axes), ``good`` (n,) bool. (n_axes,)"""
+    peaks = np.asarray(peaks, dtype=float)
+    good = np.asarray(good, dtype=bool)
+    return np.maximum(peaks[good].mean(axis=0) if good.any() else peaks.mean(axis=0), 1e-6)
+
+
+def push_axis(scale: np.ndarray, axes: Sequence[str]) -> int:
+    """The push axis: the index of the force axis (a name starting with ``f``; any axis
+    when none is) of the largest ``scale`` (n_axes,), the good runs' mean peak
+    (:func:`good_peaks`): the insertion, where a snap's click shows."""
+    forces = [k for k, a in enumerate(axes) if str(a).startswith("f")] or list(range(len(axes)))
+    return max(forces, key=lambda k: float(scale[k]))
+
+
 def fit_transfer(outcomes: np.ndarray, peaks: np.ndarray, conformity_evidence: np.ndarray,
                  labels: Sequence[str], axes: Sequence[str], rate: float,
                  transients: np.ndarray | None = None) -> Transfer:
@@ -198,9 +204,8 @@ def fit_transfer(outcomes: np.ndarray, peaks: np.ndarray, conformity_evidence: n
     good = np.asarray(labels) == SUCCESS
     nb = (fit_naive_bayes(outcomes, list(labels)) if 0 < good.sum() < len(good) else None)
     peaks = np.asarray(peaks, dtype=float)
-    scale = np.maximum(peaks[good].mean(axis=0) if good.any() else peaks.mean(axis=0), 1e-6)
-    forces = [k for k, a in enumerate(axes) if str(a).startswith("f")] or list(range(len(axes)))
-    push = max(forces, key=lambda k: float(scale[k]))
+    scale = good_peaks(peaks, good)
+    push = push_axis(scale, axes)
     clicks = None
     if transients is not None and good.any():
         shares = (np.asarray(transients, dtype=float)[good][:, :, [push]]

@@ -41,10 +41,11 @@ operator can check it.
 **Order.** Transient reasons first (the farthest outside first), then the spans by
 severity: a transient reason is the rarer on a good run for nearly as many failures.
 
-**The click guard.** A run whose rise or drop on some axis is weaker than every good
-run's by more than :data:`CLICK_GUARD_MARGIN` times the range's log width (and at least
+**The click guard.** A run whose drop on the push axis (the force axis the good runs
+press hardest along: where the snap shows) is weaker than every good run's by more than
+:data:`CLICK_GUARD_MARGIN` times the range's log width (and at least
 :data:`TRANSIENT_MIN_FACTOR`) is failed (:func:`weak_click`, a check of
-:mod:`mapcli.verdict`): a missing or weak click is how a snap that did not seat shows,
+:mod:`mapcli.verdict`): a missing or weak snap is how a part that did not latch shows,
 and Naive Bayes weighs that one feature no more than seventeen others.
 
 Every default here was measured on the tuning logs only; the numbers, and the commands
@@ -179,10 +180,12 @@ few runs. Chosen on the tuning logs: from 8, it left every ``modes`` split (5-7 
 runs) unguarded (docs/method.md, the click guard). The reasons' lists keep
 :data:`TRANSIENT_MIN_GOOD`."""
 
-CLICK_GUARD_MARGIN = 1.5
-"""A rise or drop weaker than the good runs' by more than this many times their range's
-log width fails the run for review (:func:`weak_click`; chosen on the tuning logs,
-module notes)."""
+CLICK_GUARD_MARGIN = 0.5
+"""A drop on the push axis weaker than the good runs' by more than this many times their
+range's log width fails the run for review (:func:`weak_click`), against the station's
+own demo and another demo alike. Chosen on the tuning logs (docs/method.md, the click
+guard): every axis's rises and drops at 1.5 let 7.3 % of unseen failure modes pass; the
+push axis's drop alone at 0.5, 4.7 %, with fewer good runs failed."""
 
 CHANGES = ("rise", "drop")
 """The rows of a run's transients (:attr:`~mapcli.runs.Run.transients`)."""
@@ -343,16 +346,22 @@ def relative_transients(run_transients: np.ndarray, demo_transients: np.ndarray
             / np.maximum(np.asarray(demo_transients, dtype=float), TRANSIENT_FLOOR))
 
 
-def weak_click(good: TransientRange, transients: np.ndarray, *,
+def weak_click(good: TransientRange, transients: np.ndarray, push: int, *,
                margin: float = CLICK_GUARD_MARGIN) -> TransientReason | None:
-    """The click guard: the run's rise or drop farthest below the good runs' range by
-    more than ``margin`` times its log width (at least :data:`TRANSIENT_MIN_FACTOR`), or
-    None; never from fewer than :data:`CLICK_GUARD_MIN_GOOD` successes. ``transients``
-    (2, n_axes) in the range's units; ``margin``: :data:`CLICK_GUARD_MARGIN`, or across
-    demos :data:`mapcli.outcome.TRANSFER_CLICK_MARGIN`."""
-    return next((r for r in find_transient_reasons(good, transients, margin=margin,
+    """The click guard: the run's drop on axis ``push`` (a column of ``good``: the push
+    axis, where the snap shows) below the good runs' range by more than ``margin`` times
+    its log width (at least :data:`TRANSIENT_MIN_FACTOR`), or None; never from fewer than
+    :data:`CLICK_GUARD_MIN_GOOD` successes. ``transients`` (2, n_axes) in the range's
+    units. Rises and the other axes' drops are left to the reasons and the classifier:
+    judged at this margin they failed more good runs than unseen failures they caught
+    (docs/method.md, the click guard)."""
+    if good.n_success < CLICK_GUARD_MIN_GOOD:
+        return None
+    values = _checked_shape(good, transients)
+    one = replace(good, axes=(good.axes[push],), lo=good.lo[:, [push]], hi=good.hi[:, [push]])
+    return next((r for r in find_transient_reasons(one, values[:, [push]], margin=margin,
                                                    min_good=CLICK_GUARD_MIN_GOOD)
-                 if r.direction == "below"), None)
+                 if r.change == "drop" and r.direction == "below"), None)
 
 
 def find_transient_reasons(good: TransientRange, transients: np.ndarray, *,
@@ -374,10 +383,7 @@ def find_transient_reasons(good: TransientRange, transients: np.ndarray, *,
     """
     if good.n_success < min_good:
         return ()
-    values = np.asarray(transients, dtype=float)
-    if values.shape != good.lo.shape:
-        raise FitError(f"transients of shape {values.shape} cannot be judged against a range "
-                       f"of shape {good.lo.shape}; retrain against this demo")
+    values = _checked_shape(good, transients)
     lo, hi, factor = _range_factors(good, margin, min_factor)
     reasons: list[TransientReason] = []
     for c, change in enumerate(CHANGES):
@@ -397,6 +403,19 @@ def find_transient_reasons(good: TransientRange, transients: np.ndarray, *,
     return tuple(reasons[i] for i in order)
 
 
+def _checked_shape(good: TransientRange, transients: np.ndarray) -> np.ndarray:
+    """``transients`` as floats, of the range's shape (2, n_axes).
+
+    Raises:
+        FitError: another shape (a run against a demo of other axes).
+    """
+    values = np.asarray(transients, dtype=float)
+    if values.shape != good.lo.shape:
+        raise FitError(f"transients of shape {values.shape} cannot be judged against a range "
+                       f"of shape {good.lo.shape}; retrain against this demo")
+    return values
+
+
 def _range_factors(good: TransientRange, margin: float, min_factor: float
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The range's ends and the factor beyond them that counts (2, n_axes) each."""
@@ -405,32 +424,33 @@ def _range_factors(good: TransientRange, margin: float, min_factor: float
     return lo, hi, np.maximum((hi / lo) ** margin, min_factor)
 
 
-def click_limits(good: TransientRange) -> np.ndarray | None:
-    """The click guard's line (:func:`weak_click`): a run whose rise (row 0) or drop
-    (row 1) on an axis is below this is failed for review, (2, n_axes) in the range's
-    units; None when the range is of fewer than :data:`CLICK_GUARD_MIN_GOOD` successes
-    (no guard)."""
+def click_limit(good: TransientRange, push: int) -> float | None:
+    """The click guard's line (:func:`weak_click`): a run whose drop on axis ``push`` is
+    below this is failed for review, in the range's units; None when the range is of
+    fewer than :data:`CLICK_GUARD_MIN_GOOD` successes (no guard)."""
     if good.n_success < CLICK_GUARD_MIN_GOOD:
         return None
     lo, _, factor = _range_factors(good, CLICK_GUARD_MARGIN, TRANSIENT_MIN_FACTOR)
-    return lo / factor
+    drop = CHANGES.index("drop")
+    return float(lo[drop, push] / factor[drop, push])
 
 
-def click_guard_summary(good: TransientRange, demo: str) -> dict[str, Any] | None:
-    """What ``mapcli info`` shows of the click guard, for the manifest (plain JSON): per
-    axis and change the line below which a run is failed for review and the good runs'
-    range, in N or N·m for ``demo``; None without a guard (:func:`click_limits`).
+def click_guard_summary(good: TransientRange, demo: str, push: int) -> dict[str, Any] | None:
+    """What ``mapcli info`` shows of the click guard, for the manifest (plain JSON): the
+    push axis, the line below which its drop fails a run for review and the good runs'
+    range, in N for ``demo``; None without a guard (:func:`click_limit`).
 
     Args:
         good: the range in newtons (:meth:`TransientRange.in_units_of` ``demo``'s).
+        push: the push axis's column in ``good``.
     """
-    limits = click_limits(good)
-    if limits is None or good.relative:
+    limit = click_limit(good, push)
+    if limit is None or good.relative:
         return None
-    return {"demo": demo, "n_success": int(good.n_success), "axes": list(good.axes),
-            **{f"{change}_{what}": [float(v) for v in values[c]]
-               for c, change in enumerate(CHANGES)
-               for what, values in (("below", limits), ("lo", good.lo), ("hi", good.hi))}}
+    drop = CHANGES.index("drop")
+    return {"demo": demo, "n_success": int(good.n_success), "axis": good.axes[push],
+            "drop_below": limit, "drop_lo": float(good.lo[drop, push]),
+            "drop_hi": float(good.hi[drop, push])}
 
 
 def ordered(spans: tuple[SpanReason, ...], transients: tuple[TransientReason, ...] = ()

@@ -213,23 +213,19 @@ def click_guard_lines(guard: Any) -> list[str]:
     """The click guard as ``info`` shows it (reasons.click_guard_summary's dict; None: a
     model without one)::
 
-        clicks   a run is failed for review below these (N, N·m; good runs' range; 10
-                 successes, demo default):
-          rises  fx 0.21 (0.5-0.9), ...
+        clicks   a drop on Fz (the push) below 0.21 N: failed for review
+                 good runs 0.5-0.9 N (10 successes, against demo default)
     """
     if not guard:
         return []
-    from mapcli.reasons import CHANGES
+    from mapcli.reasons import DISPLAY
 
-    lines = [f"clicks   a run is failed for review below these (N, N·m; the good runs' "
-             f"range; {guard['n_success']} successes, against demo {guard['demo']}):"]
-    for change in CHANGES:
-        cells = ", ".join(
-            f"{axis} {below:.3g} ({lo:.3g}-{hi:.3g})" for axis, below, lo, hi in zip(
-                guard["axes"], guard[f"{change}_below"], guard[f"{change}_lo"],
-                guard[f"{change}_hi"], strict=True))
-        lines.append(f"  {change}s {cells}")
-    return lines
+    axis = DISPLAY.get(guard["axis"], guard["axis"])
+    unit = "N" if guard["axis"].startswith("f") else "N·m"
+    return [f"clicks   a drop on {axis} (the push) below {guard['drop_below']:.3g} {unit}: "
+            "failed for review",
+            f"         good runs {guard['drop_lo']:.3g}-{guard['drop_hi']:.3g} {unit} "
+            f"({guard['n_success']} successes, against demo {guard['demo']})"]
 
 
 def _variances_text(prior_runs: float | None) -> str:

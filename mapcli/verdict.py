@@ -7,8 +7,9 @@ p(success) the run may at most report) or None out. In order:
 1. **rate**: a run logged at another wrench rate than the training runs, when the
    classifier's features are the per-sample ``transient`` ones (they scale with the
    sample period); at another rate no click or conformity evidence is compared.
-2. **clicks** (:func:`mapcli.reasons.weak_click`): a click far weaker than every good
-   run's (the most specific sign, so it speaks first when both find something).
+2. **clicks** (:func:`mapcli.reasons.weak_click`): a snap (the push axis's drop) far
+   weaker than every good run's (the most specific sign, so it speaks first when both
+   find something).
 3. **conformity** (:mod:`mapcli.conformity`): the run must look like the training
    successes; a failure of a kind nobody labelled is unlike them.
 
@@ -22,14 +23,14 @@ conformity limit allows.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from mapcli.conformity import Conformity, Unconforming
 from mapcli.decision import TrainingRate, rate_differs
-from mapcli.reasons import CLICK_GUARD_MARGIN, TransientRange, TransientReason, weak_click
+from mapcli.reasons import TransientRange, TransientReason, weak_click
 
 RATE, CONFORMITY, CLICKS = "rate", "conformity", "clicks"
 """The checks' names (:attr:`Finding.check`; ``guard`` in ``assess``'s record)."""
@@ -95,8 +96,8 @@ class Checks:
         clicks: the good runs' rises and drops, in the units of :attr:`Evidence.clicks`.
         training_rate: the training runs' wrench rate, or None (not known).
         rate_matters: the classifier's features depend on the wrench rate (``transient``).
-        click_margin: how far below the good runs' clicks' range a click fails
-            (:func:`mapcli.reasons.weak_click`).
+        push: the column of :attr:`clicks` (and :attr:`Evidence.clicks`) the clicks check
+            judges: the push axis (:func:`mapcli.outcome.push_axis`).
     """
 
     naive_bayes: Any
@@ -105,7 +106,7 @@ class Checks:
     clicks: TransientRange | None = None
     training_rate: TrainingRate | None = None
     rate_matters: bool = True
-    click_margin: float = CLICK_GUARD_MARGIN
+    push: int = 0
 
     @property
     def pass_line(self) -> float:
@@ -137,8 +138,7 @@ class Checks:
     def check_clicks(self, evidence: Evidence, line: float) -> Finding | None:
         if self.clicks is None or evidence.clicks is None or self.off_rate(evidence):
             return None
-        weak: TransientReason | None = weak_click(self.clicks, evidence.clicks,
-                                                  margin=self.click_margin)
+        weak: TransientReason | None = weak_click(self.clicks, evidence.clicks, self.push)
         return None if weak is None else Finding(CLICKS, _below(line), weak)
 
     def judge(self, evidence: Evidence, threshold: float | None = None) -> Judgement:
@@ -249,12 +249,13 @@ def split_station_rows(x: np.ndarray, kinds: Any) -> StationRows:
                        ended[:, :1 + n_axes], ended[:, 1 + n_axes:], x[:, -1], forces)
 
 
-def _good_runs_checks(train: StationRows, good: np.ndarray
-                      ) -> tuple[Conformity | None, TransientRange | None, TrainingRate | None]:
-    """What ``train`` keeps of the good runs (``good`` (n,) bool over the rows): their
-    conformity, their click range on the rows' (relative) scale, and every run's rate."""
+def _good_runs_checks(train: StationRows, good: np.ndarray) -> Checks:
+    """What ``train`` keeps of the good runs (``good`` (n,) bool over the rows), as a
+    good-only model's :class:`Checks`: their conformity, their click range on the rows'
+    (relative) scale judged on the push axis, and every run's rate."""
     from mapcli.conformity import CONFORMITY_RATE, evidence_names, fit_conformity
     from mapcli.decision import training_rate
+    from mapcli.outcome import good_peaks, push_axis
     from mapcli.reasons import transient_range
 
     n_axes = train.demo.shape[1] // 2
@@ -264,7 +265,10 @@ def _good_runs_checks(train: StationRows, good: np.ndarray
     clicks = (transient_range(train.clicks[good], axes, relative=True)
               if train.clicks.shape[1] and good.any() else None)
     rates = [None if np.isnan(r) else float(r) for r in train.rates]
-    return conformity, clicks, training_rate(rates)
+    forces = tuple(f"f{k}" if force else f"t{k}" for k, force in enumerate(train.forces))
+    peaks = np.nan_to_num(train.peaks, nan=0.0)
+    push = push_axis(good_peaks(peaks, good), forces or axes)
+    return Checks(None, CONFORMITY_RATE, conformity, clicks, training_rate(rates), push=push)
 
 
 def fit_station_checks(train: StationRows, labels: Any) -> tuple[str, Checks]:
@@ -274,9 +278,10 @@ def fit_station_checks(train: StationRows, labels: Any) -> tuple[str, Checks]:
     from mapcli.labels import SUCCESS
 
     chosen = station_classifier(train.features, list(labels))
-    conformity, clicks, rate = _good_runs_checks(train, np.asarray(labels) == SUCCESS)
-    return chosen.kind, Checks(chosen.naive_bayes, chosen.threshold, conformity, clicks,
-                               rate, rate_matters=chosen.kind == "transient")
+    good = _good_runs_checks(train, np.asarray(labels) == SUCCESS)
+    return chosen.kind, replace(good, naive_bayes=chosen.naive_bayes,
+                                threshold=chosen.threshold,
+                                rate_matters=chosen.kind == "transient")
 
 
 def good_only_predict(train_x: np.ndarray, train_y: Any, test_x: np.ndarray) -> np.ndarray:
@@ -311,12 +316,8 @@ def good_only_predict(train_x: np.ndarray, train_y: Any, test_x: np.ndarray) -> 
 
 def _good_only_checks(train: StationRows) -> Checks | None:
     """A good-only model of rows that are all successes; None with too few of them."""
-    from mapcli.conformity import CONFORMITY_RATE
-
-    conformity, clicks, rate = _good_runs_checks(train, np.ones(len(train.rates), dtype=bool))
-    if conformity is None:
-        return None
-    return Checks(None, CONFORMITY_RATE, conformity, clicks, rate)
+    checks = _good_runs_checks(train, np.ones(len(train.rates), dtype=bool))
+    return None if checks.conformity is None else checks
 
 
 def _row_evidence(rows: StationRows, i: int, kind: str, demos: set[bytes]) -> Evidence:
@@ -375,15 +376,13 @@ def transfer_checks(transfer: Any, threshold: float, training_rate: TrainingRate
     :class:`~mapcli.outcome.Transfer`): its classifier on the runs' outcomes at the
     model's pass line, or for a good-only model the good runs' conformity across demos;
     then the clicks check against the good runs' rises and drops scaled to this run's
-    ``peak`` |wrench| (n_axes,) on the push axis (None: no clicks check), at the tighter
-    margin :data:`~mapcli.outcome.TRANSFER_CLICK_MARGIN`; the rate check only keeps
-    clicks from being compared at another rate (the outcome is not per sample)."""
-    from mapcli.outcome import TRANSFER_CLICK_MARGIN
-
+    ``peak`` |wrench| (n_axes,) on the push axis, the one column of its clicks (None: no
+    clicks check); the rate check only keeps clicks from being compared at another rate
+    (the outcome is not per sample)."""
     return Checks(transfer.naive_bayes, threshold,
                   transfer.conformity if transfer.conformity_applies else None,
                   None if peak is None else transfer.clicks_for(peak),
-                  training_rate, rate_matters=False, click_margin=TRANSFER_CLICK_MARGIN)
+                  training_rate, rate_matters=False, push=0)
 
 
 def _transfer_judge(rows: StationRows, i: int, transfer: Any, checks: Checks,
@@ -413,16 +412,15 @@ def _transients(rows: StationRows) -> np.ndarray | None:
 
 def weak_clicks(train_x: np.ndarray, train_y: Any, test_x: np.ndarray) -> np.ndarray:
     """Which test rows the clicks check fails, against the training successes' range of
-    rises and drops relative to their demos' (as ``train`` keeps it and ``assess``
-    applies it). Rows are :func:`station_rows`. (m,) bool"""
+    rises and drops relative to their demos', on their push axis (as ``train`` keeps it
+    and ``assess`` applies it). Rows are :func:`station_rows`. (m,) bool"""
     from mapcli.decision import station_feature_kinds
     from mapcli.labels import SUCCESS
-    from mapcli.reasons import transient_range
 
     kinds = station_feature_kinds()
     train, test = split_station_rows(train_x, kinds), split_station_rows(test_x, kinds)
-    good = train.clicks[np.asarray(train_y) == SUCCESS]
-    if good.shape[1] == 0 or len(good) == 0:
+    good = _good_runs_checks(train, np.asarray(train_y) == SUCCESS)
+    if good.clicks is None:
         return np.zeros(len(test_x), dtype=bool)
-    clicks = transient_range(good, tuple(str(k) for k in range(good.shape[2])), relative=True)
-    return np.array([weak_click(clicks, row) is not None for row in test.clicks], dtype=bool)
+    return np.array([weak_click(good.clicks, row, good.push) is not None
+                     for row in test.clicks], dtype=bool)

@@ -25,7 +25,7 @@ from mapcli.reasons import (
     TransientRange,
     TransientReason,
     click_guard_summary,
-    click_limits,
+    click_limit,
     transient_range,
     weak_click,
 )
@@ -52,43 +52,49 @@ def _range(lo: float, hi: float, n: int = CLICK_GUARD_MIN_GOOD) -> TransientRang
     return transient_range(values, ("fz",))
 
 
-def test_only_a_click_weaker_than_the_margin_allows_is_guarded() -> None:
+def test_only_a_snap_weaker_than_the_margin_allows_is_guarded() -> None:
     good = _range(1.0, 2.0)
     edge = 1.0 / 2.0 ** CLICK_GUARD_MARGIN       # lo * (lo / hi) ** margin
-    assert weak_click(good, np.array([[edge * 1.01], [1.5]])) is None
-    found = weak_click(good, np.array([[edge * 0.99], [1.5]]))
+    assert weak_click(good, np.array([[1.5], [edge * 1.01]]), 0) is None
+    found = weak_click(good, np.array([[1.5], [edge * 0.99]]), 0)
     assert isinstance(found, TransientReason)
-    assert (found.axis, found.change, found.direction) == ("fz", "rise", "below")
-    assert weak_click(good, np.array([[1.5], [100.0]])) is None     # sharper: not guarded
+    assert (found.axis, found.change, found.direction) == ("fz", "drop", "below")
+    assert weak_click(good, np.array([[1e-3], [1.5]]), 0) is None   # a weak rise: not guarded
+    assert weak_click(good, np.array([[1.5], [100.0]]), 0) is None  # sharper: not guarded
     few = _range(1.0, 2.0, CLICK_GUARD_MIN_GOOD - 1)
-    assert weak_click(few, np.array([[1e-3], [1e-3]])) is None     # too few good runs
+    assert weak_click(few, np.array([[1e-3], [1e-3]]), 0) is None  # too few good runs
     tight = _range(1.0, 1.0)                                        # a range of equal runs
-    assert weak_click(tight, np.array([[1 / 1.09], [1.0]])) is None
-    assert weak_click(tight, np.array([[1 / 1.11], [1.0]])) is not None
+    assert weak_click(tight, np.array([[1.0], [1 / 1.09]]), 0) is None
+    assert weak_click(tight, np.array([[1.0], [1 / 1.11]]), 0) is not None
 
 
-def test_the_line_info_shows_is_the_line_the_guard_applies() -> None:
+def test_only_the_push_axis_drop_is_guarded_and_info_shows_its_line() -> None:
     rng = np.random.default_rng(3)
     values = rng.uniform(0.5, 3.0, (9, 2, 3))
     good = transient_range(values, ("fx", "fz", "tz"))
-    limits = click_limits(good)
-    assert limits is not None and limits.shape == (2, 3)
-    for c in range(2):
-        for k in range(3):
-            run = values.max(axis=0).copy()                     # sharp everywhere
-            run[c, k] = limits[c, k] * 1.001
-            assert weak_click(good, run) is None
-            run[c, k] = limits[c, k] * 0.999
-            found = weak_click(good, run)
-            assert found is not None and (found.change, found.axis) == (
-                ("rise", "drop")[c], good.axes[k])
-    summary = click_guard_summary(good, "default")
-    assert summary is not None and summary["n_success"] == 9
-    np.testing.assert_allclose(summary["drop_below"], limits[1], rtol=1e-15)
-    np.testing.assert_allclose(summary["rise_lo"], values.min(axis=0)[0], rtol=1e-15)
+    for push in range(3):
+        limit = click_limit(good, push)
+        assert limit is not None
+        for c in range(2):
+            for k in range(3):
+                run = values.max(axis=0).copy()                 # sharp everywhere
+                run[c, k] = limit * 1.001
+                assert weak_click(good, run, push) is None
+                run[c, k] = limit * 0.999 if (c, k) == (1, push) else 1e-6
+                found = weak_click(good, run, push)
+                if (c, k) == (1, push):
+                    assert found is not None and (found.change, found.axis) == (
+                        "drop", good.axes[push])
+                else:                                  # any other rise or drop: not guarded
+                    assert found is None
+    summary = click_guard_summary(good, "default", 1)
+    assert summary is not None and summary["n_success"] == 9 and summary["axis"] == "fz"
+    assert summary["drop_below"] == click_limit(good, 1)
+    assert summary["drop_lo"] == values.min(axis=0)[1, 1]
+    assert summary["drop_hi"] == values.max(axis=0)[1, 1]
     json.dumps(summary)                                          # plain JSON, for the manifest
-    assert click_limits(_range(1.0, 2.0, CLICK_GUARD_MIN_GOOD - 1)) is None     # no guard
-    assert click_guard_summary(_range(1.0, 2.0, CLICK_GUARD_MIN_GOOD - 1), "d") is None
+    assert click_limit(_range(1.0, 2.0, CLICK_GUARD_MIN_GOOD - 1), 0) is None     # no guard
+    assert click_guard_summary(_range(1.0, 2.0, CLICK_GUARD_MIN_GOOD - 1), "d", 0) is None
 
 
 def test_a_relative_range_is_scaled_by_the_demo_and_round_trips() -> None:
@@ -284,20 +290,21 @@ def test_info_shows_the_click_guard_assess_applies(station: dict[str, Path]) -> 
     result = json.loads(done.stdout.splitlines()[0])
     assert result["verdict"] == "fail" and "failed for review" in result["review"]
     quoted = next(r for r in result["reasons"] if r["kind"] == "transient"
-                  and r["direction"] == "below" and r["axis"] == "fz")
-    k, change = guard["axes"].index("fz"), quoted["change"]
-    # the good runs' range info shows is the one assess quotes, and the faint click is
+                  and r["direction"] == "below" and r["axis"] == "fz"
+                  and r["change"] == "drop")
+    assert guard["axis"] == "fz"                              # the push axis of the station
+    # the good runs' range info shows is the one assess quotes, and the faint snap is
     # below info's line
-    assert guard[f"{change}_lo"][k] == pytest.approx(quoted["good_min"], rel=1e-3)
-    assert guard[f"{change}_hi"][k] == pytest.approx(quoted["good_max"], rel=1e-3)
-    assert quoted["value"] < guard[f"{change}_below"][k] < guard[f"{change}_lo"][k]
+    assert guard["drop_lo"] == pytest.approx(quoted["good_min"], rel=1e-3)
+    assert guard["drop_hi"] == pytest.approx(quoted["good_max"], rel=1e-3)
+    assert quoted["value"] < guard["drop_below"] < guard["drop_lo"]
     shown = run_mapcli("info", station["model"])
     assert shown.returncode == 0, shown.stderr
-    assert "clicks   a run is failed for review below these" in shown.stdout
-    line = next(line for line in shown.stdout.splitlines()
-                if line.strip().startswith(f"{change}s"))
-    below, lo = guard[f"{change}_below"][k], guard[f"{change}_lo"][k]
-    assert f"fz {below:.3g} ({lo:.3g}-" in line
+    assert (f"clicks   a drop on Fz (the push) below {guard['drop_below']:.3g} N: failed for review"
+            in shown.stdout)
+    assert f"good runs {guard['drop_lo']:.3g}-{guard['drop_hi']:.3g} N (8 successes" in shown.stdout
+    at = next(i for i, line in enumerate(shown.stdout.splitlines()) if "clicks   " in line)
+    assert all(len(line) <= 80 for line in shown.stdout.splitlines()[at:at + 2])
 
 
 def test_a_damaged_click_guard_in_the_manifest_is_a_clear_error(
@@ -305,7 +312,7 @@ def test_a_damaged_click_guard_in_the_manifest_is_a_clear_error(
     model = tmp_path / "model"
     shutil.copytree(station["model"], model)
     manifest = json.loads((model / "manifest.json").read_text())
-    manifest["classifier"]["click_guard"]["drop_below"] = ["x"]
+    manifest["classifier"]["click_guard"]["drop_below"] = "x"
     (model / "manifest.json").write_text(json.dumps(manifest))
     shown = run_mapcli("info", model)
     assert shown.returncode == 2 and "Traceback" not in shown.stderr
@@ -314,4 +321,9 @@ def test_a_damaged_click_guard_in_the_manifest_is_a_clear_error(
     del manifest["classifier"]["click_guard"]                  # a model from before: none
     (model / "manifest.json").write_text(json.dumps(manifest))
     shown = run_mapcli("info", model)
-    assert shown.returncode == 0 and "clicks   a run is failed" not in shown.stdout
+    assert shown.returncode == 0 and "clicks   " not in shown.stdout
+    manifest["classifier"]["click_guard"] = {                  # from before the push axis
+        "demo": "default", "n_success": 8, "axes": ["fz"], "drop_below": [0.1]}
+    (model / "manifest.json").write_text(json.dumps(manifest))
+    shown = run_mapcli("info", model)
+    assert shown.returncode == 0 and "clicks   " not in shown.stdout

@@ -141,7 +141,8 @@ def test_the_first_reason_is_the_decisive_one_and_its_panel_is_framed(pictures, 
 
 def test_the_torque_collapse_leads_rep_02(pictures):
     a, _, figure = pictures["fail"]
-    assert a.reasons[0].kind == "transient"  # the reasons' own order starts with a click
+    assert a.guard is None and a.p_classifier < 0.5   # the classifier's own fail
+    assert a.reasons[0].kind == "conformity"  # the check that also found it speaks first
     (collapse,) = [r for r in a.reasons if r.kind == "span" and r.axis == "tz"]
     assert 4.2 < collapse.t_start < 4.5
     assert sentences(figure)[1].startswith(f"why: {collapse.text}")
@@ -151,10 +152,11 @@ def test_the_torque_collapse_leads_rep_02(pictures):
 def test_a_click_that_leads_says_the_plot_cannot_show_it(pictures):
     a, _, figure = pictures["review"]
     said = sentences(figure)
-    assert said[1].startswith("why: Tz rises gentler than good runs")
+    assert a.guard == "clicks"                   # the detached screw's push never dropped
+    assert said[1].startswith("why: Fz drops weaker than good runs")
     assert "sample-to-sample" in said[2] and "cannot" not in said[1]
     assert "step means drawn below" in said[2]
-    assert reason_labels(figure, "tz")[0] == "Tz rises gentle (whole run)\nsample to sample, " \
+    assert reason_labels(figure, "fz")[0] == "Fz drops weak (whole run)\nsample to sample, " \
                                              "not drawn"
 
 

@@ -131,6 +131,9 @@ def test_a_failed_held_out_run_says_why_in_json_and_table():
     table = run_mapcli("assess", "-m", model, "-j", "1", failed, cwd=REPO, env=wide)
     assert table.returncode == 1, table.stderr
     first = reasons[0]
+    if first["kind"] == "conformity":  # its own sentence, in the operator's units
+        assert first["text"] in table.stdout
+        return
     if first["kind"] == "transient":
         verb = "rose" if first["change"] == "rise" else "dropped"
         manner = "sharply" if first["direction"] == "above" else "gently"

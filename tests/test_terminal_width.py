@@ -37,6 +37,9 @@ REPO = Path(__file__).resolve().parent.parent
 FOLDER = "sample_logs/screwing/dataset1/"
 LOGS = (f"{FOLDER}rep_01.mcap", f"{FOLDER}rep_02.mcap")
 AXIS_HEADERS = ["fx", "fy", "fz", "tx", "ty", "tz"]
+# rep_02's why: the conformity check's sentence (its numbers, in the operator's units)
+REP_02_WHY = ("unlike the good runs: Tz drops 2.3x sharper than any good run's (0.04 N·m per "
+              "sample; good runs 0.0139-0.0174 N·m per sample)")
 _ANSI = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]")
 
 
@@ -94,7 +97,7 @@ def row_of(lines: list[str], name: str) -> str:
     return found[0]
 
 
-@pytest.mark.parametrize("columns", [60, 80, 100, 200])
+@pytest.mark.parametrize("columns", [60, 80, 100, 200, 280])
 def test_the_table_fits_and_shows_every_verdict(screens, columns: int) -> None:
     code, lines = screen(screens, columns)
     assert code == 1  # rep_02 fails: the exit code is as before
@@ -113,7 +116,7 @@ def test_narrow_terminals_drop_the_feature_columns_and_cut_the_why_sentence(scre
     _, lines = screen(screens, 60)
     assert header_cells(lines) == ["verdict", "log", "p(success)", "why"]
     why = row_of(lines, "rep_02.mcap").split("│")[-1].strip()
-    assert why.endswith("…") and "Tz rose more gently than any good run".startswith(why[:-1])
+    assert why.endswith("…") and REP_02_WHY.startswith(why[:-1])
 
 
 def test_at_80_columns_the_verdict_the_name_and_the_sentence_stay(screens):
@@ -121,16 +124,17 @@ def test_at_80_columns_the_verdict_the_name_and_the_sentence_stay(screens):
     assert header_cells(lines) == ["verdict", "log", "p(success)", "why"]
     cells = [c.strip() for c in row_of(lines, "rep_02.mcap").split("│")]
     assert cells[:3] == ["FAIL", "rep_02.mcap", "0.000"]
-    assert cells[3].startswith("Tz rose more gently than any good run")
+    assert cells[3].endswith("…") and REP_02_WHY.startswith(cells[3][:-1])
+    assert cells[3].startswith("unlike the good runs: Tz drops")
 
 
 def test_wide_terminals_show_the_feature_columns(screens):
-    _, lines = screen(screens, 200)
+    _, lines = screen(screens, 280)
     assert header_cells(lines) == ["verdict", "log", "p(success)", *AXIS_HEADERS, "why",
                                    "time s"]
     cells = [c.strip() for c in row_of(lines, "rep_02.mcap").split("│")]
     assert all(re.fullmatch(r"-?\d\.\d{3}", c) for c in cells[3:9]), cells
-    assert cells[9] == "Tz rose more gently than any good run (and 3 more reasons)"
+    assert cells[9] == f"{REP_02_WHY} (and 3 more reasons)"
 
 
 def test_wide_keeps_the_feature_columns_on_a_narrower_terminal(screens):
@@ -151,8 +155,7 @@ def test_off_a_terminal_the_table_is_complete(tmp_path):
     lines = result.stdout.splitlines()
     assert "…" not in result.stdout
     assert header_cells(lines)[3:9] == AXIS_HEADERS
-    assert "Tz rose more gently than any good run (and 3 more reasons)" in row_of(
-        lines, "rep_02.mcap")
+    assert f"{REP_02_WHY} (and 3 more reasons)" in row_of(lines, "rep_02.mcap")
 
 
 # --- the helpers ----------------------------------------------------------------------
@@ -236,7 +239,8 @@ def test_the_why_cell_says_the_first_reason_and_how_many_more():
 def _render(width: int, results: list[Any], wide: bool = False) -> list[str]:
     from rich.console import Console
 
-    console = Console(file=io.StringIO(), width=width, color_system=None, highlight=False)
+    console = Console(file=io.StringIO(), width=width, color_system=None, highlight=False,
+                      force_terminal=True)  # a terminal of this width
     console.print(fitted_table(console, results, wide=wide))
     return console.file.getvalue().splitlines()  # type: ignore[attr-defined]
 

@@ -191,15 +191,13 @@ def test_a_click_weak_for_its_push_fails_on_the_push_axis_only() -> None:
     assert judged.finding(CLICKS) is not None and not judged.passed
 
 
-def test_another_demos_click_guard_is_tighter_than_the_stations() -> None:
-    """Against another demo the push click fails at TRANSFER_CLICK_MARGIN below the good
-    runs' range (of shares of their own push), where the station's own guard
-    (CLICK_GUARD_MARGIN) would still let it by."""
-    from mapcli.outcome import TRANSFER_CLICK_MARGIN
-    from mapcli.reasons import CLICK_GUARD_MARGIN, weak_click
+def test_another_demos_click_guard_judges_the_push_drop_at_the_stations_line() -> None:
+    """Against another demo the push axis's drop fails below the line CLICK_GUARD_MARGIN
+    puts under the good runs' range (of shares of their own push), as the station's own
+    guard does; a weak rise alone is left to the classifier."""
+    from mapcli.reasons import CLICK_GUARD_MARGIN
     from mapcli.verdict import CLICKS, Evidence, transfer_checks
 
-    assert TRANSFER_CLICK_MARGIN < CLICK_GUARD_MARGIN
     n = 8
     peaks = np.column_stack([np.full(n, 20.0)])
     shares = np.linspace(0.08, 0.12, n)             # the good runs' clicks: 8-12 % of push
@@ -208,14 +206,12 @@ def test_another_demos_click_guard_is_tighter_than_the_stations() -> None:
     transfer = fit_transfer(outcomes, peaks, np.random.default_rng(3).normal(0, 0.05, (n, 6)),
                             ["success"] * n, ("fz",), 0.02, transients)
     checks = transfer_checks(transfer, 0.5, None, np.array([20.0]))
-    width = 0.12 / 0.08
-    tight = 0.08 / width ** TRANSFER_CLICK_MARGIN    # the lines, as shares of the push
-    loose = 0.08 / width ** CLICK_GUARD_MARGIN
-    between = np.full((2, 1), 20.0 * (tight + loose) / 2)
-    assert checks.judge(Evidence(outcomes[0], None, between)).finding(CLICKS) is not None
-    assert weak_click(checks.clicks, between) is None      # the station's own margin
-    above = np.full((2, 1), 20.0 * tight * 1.01)
-    assert checks.judge(Evidence(outcomes[0], None, above)).finding(CLICKS) is None
+    line = 20.0 * 0.08 / (0.12 / 0.08) ** CLICK_GUARD_MARGIN   # in N, for a 20 N push
+    for drop, failed in ((line * 0.99, True), (line * 1.01, False)):
+        judged = checks.judge(Evidence(outcomes[0], None, np.array([[2.0], [drop]])))
+        assert (judged.finding(CLICKS) is not None) is failed
+    weak_rise = np.array([[line * 0.1], [2.0]])
+    assert checks.judge(Evidence(outcomes[0], None, weak_rise)).finding(CLICKS) is None
 
 
 def test_a_good_only_transfer_is_judged_by_conformity() -> None:

@@ -360,14 +360,14 @@ def test_the_evaluation_row_applies_the_rate_guard_as_assess_does(
     assert [("pass" if v >= 0.5 else "fail") for v in p] == [v.verdict for v in verdicts]
     assert [v.verdict for v in verdicts] == ["pass", "fail"]
     assert verdicts[1].guard == "rate"
-    # without the rates (unknown, as from an older mapcli) the click guard fails it
-    # instead: its rises per sample are a quarter of the good runs'
+    # without the rates (unknown, as from an older mapcli) only the rate check sees it:
+    # the click guard judges the push axis's drops, steps as large per sample at any
+    # rate, so it passes both (its press, a quarter as steep per sample, is not guarded)
     from mapcli.verdict import weak_clicks
 
     blind_train = station_rows(trained.features, trained.demo_transients)
     blind_test = station_rows(tested.features, tested.demo_transients)
-    assert list(weak_clicks(blind_train, trained.labels, blind_test)) == [False, True]
-    assert station_predict(blind_train, trained.labels, blind_test)[1] < 0.5
+    assert list(weak_clicks(blind_train, trained.labels, blind_test)) == [False, False]
 
 
 def test_the_report_picture_of_a_run_at_another_rate_leads_with_the_rate(

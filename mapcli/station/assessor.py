@@ -36,7 +36,7 @@ from mapcli.features import (
 )
 from mapcli.ingest import aligned_to, prepare_run
 from mapcli.model.axes import AXES, axis_columns
-from mapcli.outcome import OUTCOME_KIND, Transfer, outcome_of
+from mapcli.outcome import OUTCOME_KIND, Transfer, outcome_of, push_axis
 from mapcli.reasons import (
     Reason,
     TransientRange,
@@ -145,7 +145,19 @@ class Assessor:
             assert self.transfer is not None
             return transfer_checks(self.transfer, self.threshold, self.training_rate, peak)
         return Checks(self.classifier, self.threshold, self.conformity, self.transient_range,
-                      self.training_rate, rate_matters=self.feature_kind == "transient")
+                      self.training_rate, rate_matters=self.feature_kind == "transient",
+                      push=self.push)
+
+    @property
+    def push(self) -> int:
+        """The push axis, among the demo's modelled axes, whose drop the click guard
+        judges: the transfer's (:func:`mapcli.outcome.push_axis` of the training
+        successes), or for a model without one the demo's own hardest-pressed axis."""
+        if self.transfer is not None:
+            return self.transfer.push
+        columns = list(axis_columns(self.demo.axes))
+        peak = np.max(np.abs(np.asarray(self.demo.run.wrench)[:, columns]), axis=0)
+        return push_axis(peak, self.demo.axes)
 
     def transfer_conformity(self, run: Run, features: np.ndarray, outcome: np.ndarray
                             ) -> np.ndarray | None:
@@ -169,13 +181,13 @@ class Assessor:
         return evidence_of(self.demo, run, transient)
 
     def weak_click(self, run: Run) -> TransientReason | None:
-        """The click guard (:func:`mapcli.reasons.weak_click`): the run's rise or drop
-        far weaker than every good run's, or None (also without a range, or for a run
+        """The click guard (:func:`mapcli.reasons.weak_click`): the run's drop on the push
+        axis far weaker than every good run's, or None (also without a range, or for a run
         file without transients)."""
         if self.transient_range is None:
             return None
         columns = list(axis_columns(self.demo.axes))
-        return weak_click(self.transient_range, transients_of(run)[:, columns])
+        return weak_click(self.transient_range, transients_of(run)[:, columns], self.push)
 
     def assess(self, path: str | Path, *, threshold: float | None = None,
                jobs: int | None = None, recover: bool = False) -> Assessment:
@@ -313,6 +325,6 @@ def other_demo_text(name: str, trained: Sequence[str]) -> str:
             "the run is judged by how it ended (distance to the goal, final wrench) against "
             "the training runs, not by the full check (the classifier's features and the "
             "good runs' conformity move with the demo; on "
-            "simulated logs 1-5 % of another demo's failures passed and 12-22 % of its good "
+            "simulated logs 1-5 % of another demo's failures passed and 10-18 % of its good "
             f"runs failed); label runs of {name!r} and train on them with the others "
             "(labels.csv's demo column) for the full check")

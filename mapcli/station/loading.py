@@ -127,15 +127,15 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None,
         if len(conformity.names) != 2 + 4 * len(axes):
             raise ModelError("the good runs' conformity in classifier.joblib does not match "
                              "the classifier's axes", path=snapshot.path, hint=retrain)
-    transfer = None
-    if other is not None:  # judged by the transfer classifier (mapcli.outcome)
-        _refuse_older(payload, "transfer", "transfer classifier for runs of another demo",
-                      snapshot.path)
-        with naming(snapshot.path):
-            transfer = Transfer.from_dict(payload["transfer"])
-        if len(transfer.scale) != len(axes):
-            raise ModelError("the transfer classifier in classifier.joblib does not match "
-                             "the classifier's axes", path=snapshot.path, hint=retrain)
+    # runs of another demo are judged by the transfer classifier (mapcli.outcome); the
+    # station's own runs' click guard by its push axis
+    _refuse_older(payload, "transfer", "transfer classifier for runs of another demo",
+                  snapshot.path)
+    with naming(snapshot.path):
+        transfer = Transfer.from_dict(payload["transfer"])
+    if len(transfer.scale) != len(axes):
+        raise ModelError("the transfer classifier in classifier.joblib does not match "
+                         "the classifier's axes", path=snapshot.path, hint=retrain)
     demo_logs = {str(d.source["sha256"]): demo_name
                  for demo_name, d in sorted(snapshot.manifest.demos.items())
                  if d.source.get("sha256")}

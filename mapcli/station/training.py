@@ -245,7 +245,7 @@ def train(model_dir: str | Path, examples: Sequence[LabelledLog], *, demo: str =
             wrench_rate_hz=None if trained_rate is None else trained_rate.median_hz,
             variance_prior_runs=None if nb is None else nb.prior_runs,
             click_guard=(None if guard_clicks is None
-                         else click_guard_summary(guard_clicks, demo)),
+                         else click_guard_summary(guard_clicks, demo, transfer.push)),
             conformity=None if conformity is None else conformity_summary(conformity),
             transfer={"push": axes[transfer.push], "clicks": transfer.clicks is not None})
         manifest = replace(snapshot.manifest, updated=now, classifier=classifier)
