@@ -129,8 +129,8 @@ def load_assessor(model_dir: str | Path, *, demo: str | None = None,
                              "the classifier's axes", path=snapshot.path, hint=retrain)
     # runs of another demo are judged by the transfer classifier (mapcli.outcome); the
     # station's own runs' click guard by its push axis
-    _refuse_older(payload, "transfer", "transfer classifier for runs of another demo",
-                  snapshot.path)
+    _refuse_older(payload, "transfer", "transfer classifier (it judges runs of another "
+                  "demo, and its push axis is the one the click guard judges)", snapshot.path)
     with naming(snapshot.path):
         transfer = Transfer.from_dict(payload["transfer"])
     if len(transfer.scale) != len(axes):
