@@ -333,26 +333,17 @@ def test_a_model_without_the_transfer_is_refused_with_retrain(station: dict[str,
                                                               tmp_path: Path) -> None:
     """The push axis the guard judges is the transfer's: a classifier file from before it
     is refused at the one door, with "retrain", not assessed without the guard."""
-    from mapcli.model_store import (
-        CLASSIFIER_FILE,
-        dump_joblib,
-        load_joblib,
-        read_model,
-        write_model,
-    )
+    from helpers.models import StoredClassifier
+
     from mapcli.station import load_assessor
 
-    old = tmp_path / "old-model"
-    shutil.copytree(station["model"], old)
-    snapshot = read_model(old)
-    payload = load_joblib(snapshot.files[CLASSIFIER_FILE])
-    trained = load_assessor(old)
+    old = StoredClassifier(station["model"], tmp_path / "old-model")
+    trained = load_assessor(old.path)
     assert trained.demo.axes[trained.push] == "fz"           # the station's press
-    write_model(old, snapshot.manifest, {**snapshot.files, CLASSIFIER_FILE: dump_joblib(
-        {k: v for k, v in payload.items() if k != "transfer"})})
+    old.without("transfer")
     with pytest.raises(ModelError, match="trained by an older mapcli: it holds no transfer "
                                          "classifier .*click guard.*retrain"):
-        load_assessor(old)
-    result = run_mapcli("assess", "-m", old, station["good"])
+        load_assessor(old.path)
+    result = run_mapcli("assess", "-m", old.path, station["good"])
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "retrain: run `mapcli train` again" in result.stderr

@@ -209,28 +209,15 @@ def test_json_and_table_carry_the_transient_reason(click_station):
 
 def test_a_model_trained_before_the_ranges_were_stored_is_refused_with_retrain(
         click_station, tmp_path):
-    import shutil
+    from helpers.models import StoredClassifier
 
-    from mapcli.model_store import (
-        CLASSIFIER_FILE,
-        dump_joblib,
-        load_joblib,
-        read_model,
-        write_model,
-    )
     from mapcli.station import load_assessor
 
-    old = tmp_path / "old-model"
-    shutil.copytree(click_station["model"], old)
-    snapshot = read_model(old)
-    payload = load_joblib(snapshot.files[CLASSIFIER_FILE])
+    copy = StoredClassifier(click_station["model"], tmp_path / "old-model")
+    old, payload, stored = copy.path, copy.payload, copy.store
     assert "transients" in payload and payload["transients"]["relative"] is True
 
-    def stored(changed: dict) -> None:
-        write_model(old, snapshot.manifest, {**snapshot.files,
-                                             CLASSIFIER_FILE: dump_joblib(changed)})
-
-    stored({k: v for k, v in payload.items() if k != "transients"})  # before they were kept
+    copy.without("transients")  # before they were kept
     with pytest.raises(ModelError, match="trained by an older mapcli: it holds no range of "
                                          "the good runs' rises and drops.*retrain"):
         load_assessor(old)

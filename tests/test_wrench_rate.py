@@ -241,21 +241,13 @@ def test_a_failed_run_at_another_rate_says_its_fail_is_not_to_be_trusted(
 
 def test_an_old_model_without_the_rate_is_refused_with_retrain(
         station: dict[str, Path], tmp_path: Path) -> None:
-    from mapcli.model_store import (
-        CLASSIFIER_FILE,
-        dump_joblib,
-        load_joblib,
-        read_model,
-        write_model,
-    )
+    from helpers.models import StoredClassifier
+
     from mapcli.station import load_assessor
 
-    old = tmp_path / "old-model"
-    shutil.copytree(station["model"], old)
-    snapshot = read_model(old)
-    payload = load_joblib(snapshot.files[CLASSIFIER_FILE])
-    write_model(old, snapshot.manifest, {**snapshot.files, CLASSIFIER_FILE: dump_joblib(
-        {k: v for k, v in payload.items() if k != "wrench_rate"})})
+    copy = StoredClassifier(station["model"], tmp_path / "old-model")
+    old, payload = copy.path, copy.payload
+    copy.without("wrench_rate")
     with pytest.raises(ModelError, match="trained by an older mapcli: it holds no record of the "
                                          "training runs' wrench rate.*retrain"):
         load_assessor(old)
@@ -263,7 +255,7 @@ def test_an_old_model_without_the_rate_is_refused_with_retrain(
     assert result.returncode == 2 and "retrain: run `mapcli train` again" in result.stderr
     damaged = {**payload, "wrench_rate": {"median_hz": -1.0, "min_hz": 1.0, "max_hz": 1.0,
                                           "n_runs": 3}}
-    write_model(old, snapshot.manifest, {**snapshot.files, CLASSIFIER_FILE: dump_joblib(damaged)})
+    copy.store(damaged)
     with pytest.raises(ModelError, match="wrench rate .* damaged"):
         load_assessor(old)
 
