@@ -346,11 +346,12 @@ def relative_transients(run_transients: np.ndarray, demo_transients: np.ndarray
             / np.maximum(np.asarray(demo_transients, dtype=float), TRANSIENT_FLOOR))
 
 
-def weak_click(good: TransientRange, transients: np.ndarray, push: int, *,
-               margin: float = CLICK_GUARD_MARGIN) -> TransientReason | None:
+def weak_click(good: TransientRange, transients: np.ndarray, push: int
+               ) -> TransientReason | None:
     """The click guard: the run's drop on axis ``push`` (a column of ``good``: the push
-    axis, where the snap shows) below the good runs' range by more than ``margin`` times
-    its log width (at least :data:`TRANSIENT_MIN_FACTOR`), or None; never from fewer than
+    axis, where the snap shows) below the good runs' range by more than
+    :data:`CLICK_GUARD_MARGIN` times its log width (at least
+    :data:`TRANSIENT_MIN_FACTOR`), or None; never from fewer than
     :data:`CLICK_GUARD_MIN_GOOD` successes. ``transients`` (2, n_axes) in the range's
     units. Rises and the other axes' drops are left to the reasons and the classifier:
     judged at this margin they failed more good runs than unseen failures they caught
@@ -359,7 +360,8 @@ def weak_click(good: TransientRange, transients: np.ndarray, push: int, *,
         return None
     values = _checked_shape(good, transients)
     one = replace(good, axes=(good.axes[push],), lo=good.lo[:, [push]], hi=good.hi[:, [push]])
-    return next((r for r in find_transient_reasons(one, values[:, [push]], margin=margin,
+    return next((r for r in find_transient_reasons(one, values[:, [push]],
+                                                   margin=CLICK_GUARD_MARGIN,
                                                    min_good=CLICK_GUARD_MIN_GOOD)
                  if r.change == "drop" and r.direction == "below"), None)
 

@@ -265,10 +265,18 @@ def _good_runs_checks(train: StationRows, good: np.ndarray) -> Checks:
     clicks = (transient_range(train.clicks[good], axes, relative=True)
               if train.clicks.shape[1] and good.any() else None)
     rates = [None if np.isnan(r) else float(r) for r in train.rates]
-    forces = tuple(f"f{k}" if force else f"t{k}" for k, force in enumerate(train.forces))
     peaks = np.nan_to_num(train.peaks, nan=0.0)
-    push = push_axis(good_peaks(peaks, good), forces or axes)
+    push = push_axis(good_peaks(peaks, good), _axis_names(train))
     return Checks(None, CONFORMITY_RATE, conformity, clicks, training_rate(rates), push=push)
+
+
+def _axis_names(rows: StationRows) -> tuple[str, ...]:
+    """Stand-in names of the rows' axes that say which are forces (``f0``) and which
+    torques (``t3``), as :func:`mapcli.outcome.push_axis` reads them; ``0``, ``1``, ...
+    when the rows do not say."""
+    n_axes = rows.demo.shape[1] // 2
+    return (tuple(f"f{k}" if force else f"t{k}" for k, force in enumerate(rows.forces))
+            or tuple(str(k) for k in range(n_axes)))
 
 
 def fit_station_checks(train: StationRows, labels: Any) -> tuple[str, Checks]:
@@ -363,11 +371,8 @@ def _fit_transfer(train: StationRows, labels: Any) -> Any:
 
     if not np.all(np.isfinite(train.outcome)):
         return None
-    n_axes = train.peaks.shape[1]
-    names = tuple(f"f{k}" if force else f"t{k}" for k, force in enumerate(train.forces))
     return fit_transfer(train.outcome, train.peaks, train.evidence, list(labels),
-                        names or tuple(str(k) for k in range(n_axes)), CONFORMITY_RATE,
-                        _transients(train))
+                        _axis_names(train), CONFORMITY_RATE, _transients(train))
 
 
 def transfer_checks(transfer: Any, threshold: float, training_rate: TrainingRate | None = None,

@@ -36,7 +36,7 @@ from mapcli.features import (
 )
 from mapcli.ingest import aligned_to, prepare_run
 from mapcli.model.axes import AXES, axis_columns
-from mapcli.outcome import OUTCOME_KIND, Transfer, outcome_of, push_axis
+from mapcli.outcome import OUTCOME_KIND, Transfer, outcome_of
 from mapcli.reasons import (
     Reason,
     TransientRange,
@@ -152,12 +152,9 @@ class Assessor:
     def push(self) -> int:
         """The push axis, among the demo's modelled axes, whose drop the click guard
         judges: the transfer's (:func:`mapcli.outcome.push_axis` of the training
-        successes), or for a model without one the demo's own hardest-pressed axis."""
-        if self.transfer is not None:
-            return self.transfer.push
-        columns = list(axis_columns(self.demo.axes))
-        peak = np.max(np.abs(np.asarray(self.demo.run.wrench)[:, columns]), axis=0)
-        return push_axis(peak, self.demo.axes)
+        successes; :func:`~mapcli.station.load_assessor` refuses a model without one)."""
+        assert self.transfer is not None, "load_assessor reads the transfer of every model"
+        return self.transfer.push
 
     def transfer_conformity(self, run: Run, features: np.ndarray, outcome: np.ndarray
                             ) -> np.ndarray | None:
